@@ -1,0 +1,256 @@
+"""The batched environment: a ``gymnasium.vector.VectorEnv`` over N MuJoCo simulations.
+
+One implementation for every task and every N: the single env (:mod:`lerobot_grasp.envs.env`) is
+this class with ``num_envs=1`` and autoreset off.  Physics runs in MuJoCo's C thread pool; the
+task computes observations, rewards and resets with numpy over the env axis; nothing in
+:meth:`step` loops over envs in Python (rendering aside).
+
+Autoreset is gymnasium's ``SAME_STEP`` mode, as LeRobot expects: an env that terminates or
+truncates is reset inside the same ``step``; the returned observation is the first of the new
+episode, and ``info["final_obs"]`` / ``info["final_info"]`` (masked by ``info["_final_obs"]`` /
+``info["_final_info"]``) hold the last observation and info of the finished one.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium.vector import AutoresetMode, VectorEnv
+
+from lerobot_grasp.envs import rng
+from lerobot_grasp.envs.engine import BatchedSim, SimulationError
+from lerobot_grasp.envs.robot import PandaController, robot_state_dim
+from lerobot_grasp.envs.scene import build_model
+from lerobot_grasp.envs.tasks.grasp_cube import check_level
+
+CAMERAS = ("front", "wrist")
+OBS_TYPES = ("state", "pixels_state")
+
+
+class ManipulationVectorEnv(VectorEnv):
+    """``num_envs`` copies of a task, stepped together."""
+
+    metadata: dict[str, Any] = {
+        "render_modes": ["rgb_array"],
+        "autoreset_mode": AutoresetMode.SAME_STEP,
+    }
+
+    def __init__(
+        self,
+        task_cls,
+        task_cfg,
+        num_envs: int = 1,
+        obs_type: str = "state",
+        image_size: tuple[int, int] = (128, 128),
+        render_mode: str | None = "rgb_array",
+        render_size: tuple[int, int] = (480, 640),
+        render_env_ids: list[int] | None = None,
+        num_threads: int | None = None,
+        autoreset: bool = True,
+    ) -> None:
+        if obs_type not in OBS_TYPES:
+            raise ValueError(f"obs_type must be one of {OBS_TYPES}, got {obs_type!r}")
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"render_mode must be 'rgb_array' or None, got {render_mode!r}")
+        self._task = task_cls(task_cfg)
+        self.cfg = task_cfg
+        self.model = build_model(self._task.scene)
+        self.frame_skip = task_cfg.frame_skip
+        self.num_envs = int(num_envs)
+        self.obs_type = obs_type
+        self.image_size = tuple(image_size)
+        self.render_mode = render_mode
+        self.render_size = tuple(render_size)
+        self.render_env_ids = list(render_env_ids) if render_env_ids is not None else list(range(min(self.num_envs, 10)))
+        self.autoreset = autoreset
+        self.metadata = dict(self.metadata, render_fps=int(round(task_cfg.control_freq)))
+        self._max_episode_steps = task_cfg.max_episode_steps
+        self.task_description = self._task.description
+        #: Task name, as LeRobot envs expose it (``env.call("task")``).
+        self.task = type(self._task).__name__.removesuffix("Task")
+
+        self.sim = BatchedSim(self.model, self.num_envs, self.frame_skip, num_threads)
+        self.controller = PandaController(
+            self.sim,
+            action_mode=task_cfg.action_mode,
+            control_dt=1.0 / task_cfg.control_freq,
+            joint_speed_scale=task_cfg.joint_speed_scale,
+        )
+        self._task.bind(self.sim, self.controller)
+
+        n = self.num_envs
+        self.action_dim = self.controller.action_dim
+        self.single_action_space = gym.spaces.Box(-1.0, 1.0, (self.action_dim,), dtype=np.float32)
+        self.action_space = gym.vector.utils.batch_space(self.single_action_space, n)
+        spaces: dict[str, gym.Space] = {
+            "agent_pos": gym.spaces.Box(-np.inf, np.inf, (robot_state_dim(task_cfg.action_mode),), dtype=np.float64),
+            "environment_state": gym.spaces.Box(-np.inf, np.inf, (self._task.env_state_dim,), dtype=np.float64),
+        }
+        if obs_type == "pixels_state":
+            h, w = self.image_size
+            spaces["pixels"] = gym.spaces.Dict(
+                {cam: gym.spaces.Box(0, 255, (h, w, 3), dtype=np.uint8) for cam in CAMERAS}
+            )
+        self.single_observation_space = gym.spaces.Dict(spaces)
+        self.observation_space = gym.vector.utils.batch_space(self.single_observation_space, n)
+
+        # Unseeded envs draw fresh entropy, as gymnasium envs do.
+        self.keys = rng.seed_to_key(np.random.SeedSequence().generate_state(1, np.uint64)[0] + np.arange(n, dtype=np.uint64))
+        self.episodes = np.zeros(n, dtype=np.int64)
+        self.elapsed = np.zeros(n, dtype=np.int64)
+        self.default_level = int(task_cfg.curriculum_level)
+        self.levels = np.full(n, self.default_level, dtype=np.int64)
+        #: Level each env takes at its next reset (set by a curriculum, e.g. the trainer's).
+        self.next_levels = self.levels.copy()
+        self._needs_reset = True
+        self._np_random_seed = None
+
+    # ------------------------------------------------------------------ properties LeRobot reads
+    @property
+    def task_name(self) -> str:
+        return type(self.task).__name__.removesuffix("Task")
+
+    def call(self, name: str, *args, **kwargs) -> tuple:
+        """gymnasium ``VectorEnv.call``: an attribute or method result per env.
+
+        ``render`` returns the frames of ``render_env_ids`` only (rendering every env of a large
+        batch for a video would dominate the step time).
+        """
+        if name == "render":
+            return tuple(self.render())
+        attr = getattr(self, name)
+        value = attr(*args, **kwargs) if callable(attr) else attr
+        return tuple(value for _ in range(self.num_envs))
+
+    def get_attr(self, name: str) -> tuple:
+        return self.call(name)
+
+    # ------------------------------------------------------------------ curriculum
+    def set_curriculum_level(self, level, env_ids=None) -> None:
+        """Set the level that envs take at their next reset (all envs, or ``env_ids``)."""
+        check_level(level, len(self.cfg.levels))
+        sel = slice(None) if env_ids is None else np.asarray(env_ids)
+        self.next_levels[sel] = level
+
+    # ------------------------------------------------------------------ reset
+    def reset(self, *, seed=None, options: dict | None = None):
+        options = dict(options or {})
+        n = self.num_envs
+        if seed is not None:
+            seeds = np.asarray([seed] if np.isscalar(seed) else seed, dtype=np.int64)
+            if seeds.size == 1 and n > 1:
+                seeds = seeds[0] + np.arange(n)
+            if seeds.shape != (n,):
+                raise ValueError(f"seed must be an int or a list of {n} ints, got {seed!r}")
+            self.keys = rng.seed_to_key(seeds)
+            self.episodes[:] = 0
+        level = options.get("curriculum_level")
+        if level is not None:
+            level = np.broadcast_to(np.asarray(level), (n,)).copy()
+            check_level(level, len(self.cfg.levels))
+            self.next_levels[:] = level
+        ids = np.arange(n)
+        self._reset_ids(ids)
+        self._needs_reset = False
+        obs = self._observe()
+        info = {"curriculum_level": self.levels.copy()}
+        return obs, info
+
+    def _reset_ids(self, ids: np.ndarray) -> None:
+        self.levels[ids] = self.next_levels[ids]
+        self.sim.reset(ids)
+        self._task.reset(ids, self.keys[ids], self.episodes[ids], self.levels[ids])
+        self.sim.forward(ids)
+        self.episodes[ids] += 1
+        self.elapsed[ids] = 0
+
+    # ------------------------------------------------------------------ step
+    def _validate_action(self, actions) -> np.ndarray:
+        a = np.asarray(actions, dtype=np.float64)
+        expected = (self.num_envs, self.action_dim)
+        if a.shape != expected:
+            if a.shape == (self.action_dim,) and self.num_envs == 1:
+                a = a[None]
+            else:
+                raise ValueError(
+                    f"action has shape {a.shape}, expected {expected} (num_envs x action_dim for "
+                    f"action_mode={self.cfg.action_mode!r})"
+                )
+        if not np.all(np.isfinite(a)):
+            bad = np.unique(np.argwhere(~np.isfinite(a))[:, 0])
+            raise ValueError(f"action contains NaN or inf for env(s) {bad.tolist()[:10]}; refusing to step")
+        return np.clip(a, -1.0, 1.0)
+
+    def step(self, actions):
+        if self._needs_reset:
+            raise RuntimeError("call reset() before step()")
+        a = self._validate_action(actions)
+        self.controller.apply(a)
+        try:
+            self.sim.step()
+        except SimulationError as exc:  # physics diverged in some envs: report, keep the rest
+            raise RuntimeError(
+                f"MuJoCo simulation failed in env(s) {exc.ids.tolist()[:10]}: {exc}. "
+                "Reset the environment."
+            ) from exc
+        self.elapsed += 1
+        reward, info = self._task.evaluate()
+        terminated = self._task.terminated()
+        truncated = (self.elapsed >= self._max_episode_steps) & ~terminated
+        obs = self._observe()
+        info["curriculum_level"] = self.levels.copy()
+        done = terminated | truncated
+        if self.autoreset and done.any():
+            ids = np.flatnonzero(done)
+            info["final_obs"] = _select(obs, done)
+            info["_final_obs"] = done.copy()
+            info["final_info"] = {**{k: v.copy() for k, v in info.items()}, **{f"_{k}": done.copy() for k in info}}
+            info["_final_info"] = done.copy()
+            self._reset_ids(ids)
+            fresh = self._observe()
+            obs = fresh
+        elif done.any():
+            self._needs_reset = bool(done.all()) if self.num_envs > 1 else True
+        return obs, reward, terminated, truncated, info
+
+    # ------------------------------------------------------------------ observation
+    def _observe(self) -> dict:
+        obs: dict[str, Any] = {
+            "agent_pos": self.controller.observe(),
+            "environment_state": self._task.observe(),
+        }
+        if self.obs_type == "pixels_state":
+            obs["pixels"] = self.render_cameras()
+        return obs
+
+    def render_cameras(self, env_ids=None, cameras=CAMERAS, size=None) -> dict[str, np.ndarray]:
+        """Batched camera images ``{camera: (n, H, W, 3) uint8}`` for all envs or ``env_ids``."""
+        ids = np.arange(self.num_envs) if env_ids is None else np.asarray(env_ids)
+        h, w = size or self.image_size
+        return {cam: self.sim.render(ids, cam, h, w) for cam in cameras}
+
+    def render(self):
+        """Front-camera frames of ``render_env_ids`` at ``render_size`` (HWC uint8)."""
+        if self.render_mode is None:
+            return None
+        h, w = self.render_size
+        frames = self.sim.render(self.render_env_ids, "front", h, w)
+        return list(frames)
+
+    def close(self, **kwargs) -> None:
+        if not getattr(self, "closed", False):
+            self.sim.close()
+        self.closed = True
+
+
+def _select(obs: dict, mask: np.ndarray) -> dict:
+    """A copy of the batched observation (rows where ``mask`` is false are not meaningful)."""
+    out = {}
+    for k, v in obs.items():
+        if isinstance(v, dict):
+            out[k] = _select(v, mask)
+        else:
+            out[k] = v.copy()
+    return out
