@@ -16,7 +16,10 @@ The robot is written by us from published parameters, not copied from a mesh mod
   joint-impedance examples scaled for a 500 Hz physics loop; forces clamped to the published
   torque limits.  Reflected rotor inertia is modelled as joint armature (0.1 kg m^2).
 * Collision geometry: capsules and boxes only (as the GPU-ready MuJoCo models do), so every
-  contact is a cheap primitive pair; the finger pads are separate boxes with grasping friction.
+  contact is a cheap primitive pair; the finger pads are separate boxes with grasping friction
+  (1.5) and stiff impedance (solimp 0.99/0.999), so a closed grasp holds a 0.2 kg cube with
+  millimetre slip.  Pyramidal friction cones: elliptic cones with impratio 10 (mjlab's choice)
+  made our cube tunnel through the table under a squeezing grasp, and cost more per step.
 
 Everything task-specific (which objects, their sizes and colours) is passed in as
 :class:`ObjectSpec`; the builder knows nothing about rewards.
@@ -58,8 +61,10 @@ JOINT_TORQUE_LIMIT = np.array([87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0])
 #: Finger stroke [m] per finger and speed limit [m/s] per finger (Franka Hand datasheet).
 FINGER_RANGE = (0.0, 0.04)
 FINGER_VEL_LIMIT = 0.1
-#: Continuous grasp force [N] (Franka Hand datasheet).
-GRASP_FORCE = 70.0
+#: Grasp force per finger [N]: the Franka Hand holds up to 70 N continuous; we command 40 N,
+#: inside the range Franka's own grasp examples use.  The servo on the mean-opening tendon is
+#: clamped at twice this (its force splits over the two fingers).
+GRASP_FORCE = 40.0
 
 #: Home configuration: hand above the workspace, pointing down.
 HOME_QPOS = np.array([0.0, -0.3, 0.0, -2.2, 0.0, 1.9, math.pi / 4])
@@ -88,6 +93,11 @@ ARM_KP = np.array([4500.0, 4500.0, 3500.0, 3500.0, 2000.0, 2000.0, 2000.0])
 ARM_KV = np.array([450.0, 450.0, 350.0, 350.0, 200.0, 200.0, 200.0])
 #: Gripper servo on the finger tendon (mean finger opening): kp [N/m], kv [N s/m].
 GRIPPER_KP, GRIPPER_KV = 2000.0, 100.0
+#: Finger slide joints: armature models the reflected inertia of the hand's spindle drive and
+#: keeps pad contacts stiff relative to the grasp force (a 0.025 kg finger alone lets the pads
+#: sink into the cube and the grasp creep); damping limits free closing speed to ~0.1 m/s
+#: per finger (Franka Hand: 0.05-0.1 m/s).
+FINGER_ARMATURE, FINGER_DAMPING = 1.0, 400.0
 
 # Collision filtering: robot geoms (type 2) collide with the world and objects (type 1),
 # never with each other; world and objects collide with everything.
@@ -207,7 +217,7 @@ def _robot_xml() -> str:
         lines += [
             f'{ind * depth}<body name="{side}_finger" pos="0 0 {FINGER_BASE_Z}" quat="{quat}" gravcomp="1">',
             f'{ind * (depth + 1)}<inertial mass="{FINGER_MASS}" pos="0 0.01 0.025" diaginertia="2.375e-6 2.375e-6 7.5e-7"/>',
-            f'{ind * (depth + 1)}<joint name="{jname}" type="slide" axis="0 1 0" range="{FINGER_RANGE[0]} {FINGER_RANGE[1]}" armature="0.01" damping="5"/>',
+            f'{ind * (depth + 1)}<joint name="{jname}" type="slide" axis="0 1 0" range="{FINGER_RANGE[0]} {FINGER_RANGE[1]}" armature="{FINGER_ARMATURE}" damping="{FINGER_DAMPING}"/>',
             # Finger body (behind the pad) and the pad that touches objects.
             f'{ind * (depth + 1)}<geom name="{side}_finger_c" class="robot_col" type="box" size="0.011 0.006 0.0275" pos="0 0.01 0.0275" rgba="0.25 0.25 0.27 1"/>',
             f'{ind * (depth + 1)}<geom name="{side}_pad" class="pad" type="box" size="0.0095 0.002 0.0115" pos="0 0.002 0.0435" rgba="0.1 0.1 0.1 1"/>',
@@ -266,7 +276,7 @@ def build_scene_xml(spec: SceneSpec) -> str:
     objects = "\n".join(_object_xml(o) for o in spec.objects)
     return f"""<mujoco model="lerobot_grasp_panda">
   <compiler angle="radian" autolimits="true"/>
-  <option timestep="{spec.timestep}" integrator="implicitfast" cone="elliptic" impratio="10"
+  <option timestep="{spec.timestep}" integrator="implicitfast" cone="pyramidal"
           solver="Newton" iterations="20" ls_iterations="10">
     <flag warmstart="enable"/>
   </option>
@@ -283,12 +293,12 @@ def build_scene_xml(spec: SceneSpec) -> str:
         <geom contype="{ROBOT_CONTYPE}" conaffinity="{ROBOT_CONAFFINITY}" condim="3" friction="0.8 0.005 0.0001" density="0" group="0"/>
       </default>
       <default class="pad">
-        <geom contype="{ROBOT_CONTYPE}" conaffinity="{ROBOT_CONAFFINITY}" condim="4" friction="1.5 0.02 0.001"
-              solref="0.01 1" solimp="0.95 0.99 0.001" density="0" priority="1"/>
+        <geom contype="{ROBOT_CONTYPE}" conaffinity="{ROBOT_CONAFFINITY}" condim="3" friction="1.5 0.02 0.001"
+              solref="0.01 1" solimp="0.99 0.999 0.001" density="0" priority="1"/>
       </default>
     </default>
     <default class="object">
-      <geom contype="{WORLD_CONTYPE}" conaffinity="{WORLD_CONAFFINITY}" condim="4" solref="0.01 1" solimp="0.95 0.99 0.001"/>
+      <geom contype="{WORLD_CONTYPE}" conaffinity="{WORLD_CONAFFINITY}" condim="3" solref="0.01 1" solimp="0.95 0.99 0.001"/>
     </default>
   </default>
   <asset>

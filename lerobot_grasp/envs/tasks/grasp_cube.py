@@ -339,8 +339,15 @@ class GraspCubeTask:
 
     # ------------------------------------------------------------------ reward and success
     def pad_forces(self) -> np.ndarray:
-        """(N, 2) normal force [N] of the left and right pad on the cube (last physics substep)."""
-        return np.abs(self.sim.sensordata[:, self.pad_force_adr])
+        """(N, 2) contact force magnitude [N] of the left and right pad on the cube.
+
+        From MuJoCo ``contact`` sensors (net force of all pad-cube contacts), measured during the
+        last physics substep of the control step.
+        """
+        sd = self.sim.sensordata
+        return np.stack(
+            [np.linalg.norm(sd[:, a : a + 3], axis=1) for a in self.pad_force_adr], axis=1
+        )
 
     def evaluate(self) -> tuple[np.ndarray, dict[str, np.ndarray]]:
         """Reward and info arrays for the current state (advances the hold counter)."""
