@@ -125,12 +125,12 @@ class BatchedSim:
             }
             self._render_scratch[key] = scratch
         model, data, renderer = scratch["model"], scratch["data"], scratch["renderer"]
-        per_sim_params = bool(self._batch is not None and self._has_expanded())
+        expanded = self._expanded_fields()
         ids = np.asarray(ids, dtype=np.int64)
         out = np.empty((len(ids), height, width, 3), dtype=np.uint8)
         for k, sim in enumerate(ids):
-            if per_sim_params:
-                self.get_model(int(sim), model)
+            for name, values in expanded.items():  # per-simulation parameters (sizes, colours)
+                getattr(model, name)[...] = values[sim]
             data.qpos[:] = self.qpos[sim]
             data.qvel[:] = self.qvel[sim]
             mujoco.mj_kinematics(model, data)
@@ -139,8 +139,9 @@ class BatchedSim:
             renderer.render(out=out[k])
         return out
 
-    def _has_expanded(self) -> bool:
-        return bool(getattr(self.batch, "_expanded", {}))
+    def _expanded_fields(self) -> dict[str, np.ndarray]:
+        """Model fields with per-simulation values (``expand``ed), by MjModel attribute name."""
+        return {k: v for k, v in self.batch._expanded.items() if not k.startswith("opt.")}
 
     # ------------------------------------------------------------------ lifecycle
     def close(self) -> None:

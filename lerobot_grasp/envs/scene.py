@@ -307,7 +307,7 @@ def build_scene_xml(spec: SceneSpec) -> str:
     <texture name="sky" type="skybox" builtin="gradient" rgb1="0.6 0.7 0.8" rgb2="0.15 0.15 0.2" width="256" height="256"/>
   </asset>
   <worldbody>
-    <light name="key" pos="0.6 -0.6 1.6" dir="-0.2 0.4 -1" directional="true" diffuse="0.7 0.7 0.7" castshadow="true"/>
+    <light name="key" pos="0.6 -0.6 1.6" dir="-0.2 0.4 -1" directional="true" diffuse="0.7 0.7 0.7" castshadow="false"/>
     <light name="fill" pos="-0.5 0.8 1.2" dir="0.5 -0.5 -1" directional="true" diffuse="0.3 0.3 0.3" castshadow="false"/>
     <geom name="floor" type="plane" size="3 3 0.1" pos="0 0 -0.75" rgba="0.3 0.3 0.32 1" contype="0" conaffinity="0"/>
     <geom name="table" type="box" size="0.7 0.75 0.02" pos="0.35 0 -0.02" material="table"

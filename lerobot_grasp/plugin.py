@@ -1,0 +1,7 @@
+"""Registers lerobot_grasp's env and policy types with LeRobot (imported by plugin discovery)."""
+
+from __future__ import annotations
+
+import lerobot_grasp  # noqa: F401  (gym ids)
+import lerobot_grasp.envs.configs  # noqa: F401  (grasp_cube)
+import lerobot_grasp.policies.grasp_expert.configuration_grasp_expert  # noqa: F401
