@@ -36,6 +36,8 @@ from lerobot_grasp.envs.scene import (
 
 ACTION_MODES = ("joint_pos", "joint_vel", "ee_delta")
 NUM_ARM_JOINTS = 7
+#: Incremental modes keep the joint target within this distance of the measured joints [rad].
+MAX_TARGET_LEAD = 0.3
 
 
 def action_dim(action_mode: str) -> int:
@@ -130,9 +132,14 @@ class PandaController:
         elif self.action_mode == "joint_vel":
             desired = self.arm_target + action[:, :7] * JOINT_VEL_LIMIT * self.control_dt
         else:
-            desired = q + self._diff_ik(action[:, :6])
+            # Integrate the Cartesian command on the commanded configuration (the servo lags the
+            # target), with the Jacobian at the measured one; bounded wind-up below.
+            desired = self.arm_target + self._diff_ik(action[:, :6])
         step = np.clip(desired - self.arm_target, -self.max_joint_step, self.max_joint_step)
-        self.arm_target = np.clip(self.arm_target + step, JOINT_LOWER, JOINT_UPPER)
+        target = self.arm_target + step
+        if self.action_mode != "joint_pos":  # no wind-up when the arm is blocked
+            target = np.clip(target, q - MAX_TARGET_LEAD, q + MAX_TARGET_LEAD)
+        self.arm_target = np.clip(target, JOINT_LOWER, JOINT_UPPER)
         lo, hi = FINGER_RANGE
         self.gripper_target = lo + (action[:, -1] + 1.0) * 0.5 * (hi - lo)
         self.last_action[:] = action
