@@ -224,13 +224,14 @@ class GraspCubeTask:
         self.distractor_dadr = np.array(
             [m.jnt_dofadr[m.joint(f"distractor{k}_joint").id] for k in range(self.cfg.max_distractors)]
         )
-        self.distractor_geoms = np.array([m.geom(f"distractor{k}").id for k in range(self.cfg.max_distractors)])
-        self.distractor_bodies = np.array([m.body(f"distractor{k}").id for k in range(self.cfg.max_distractors)])
+        self.distractor_geoms = np.array([m.geom(f"distractor{k}").id for k in range(self.cfg.max_distractors)], dtype=np.int64)
+        self.distractor_bodies = np.array([m.body(f"distractor{k}").id for k in range(self.cfg.max_distractors)], dtype=np.int64)
         self.distractor_half_heights = np.array(
             [(m.geom_size[g][1] if m.geom_type[g] == 5 else m.geom_size[g][2]) for g in self.distractor_geoms]
         )
         sensor_adr = {m.sensor(i).name: m.sensor_adr[i] for i in range(m.nsensor)}
-        self.pad_force_adr = np.array([sensor_adr["left_pad_cube"], sensor_adr["right_pad_cube"]])
+        pad_adr = [sensor_adr["left_pad_cube"], sensor_adr["right_pad_cube"]]
+        self.pad_force_idx = np.concatenate([np.arange(a, a + 3) for a in pad_adr])
         self.base_cube_mass = float(m.body_mass[self.cube_body])
         self.base_cube_friction = float(m.geom_friction[self.cube_geom][0])
         self.cube_half = np.full(sim.num_envs, self.cfg.cube_size / 2)
@@ -238,8 +239,8 @@ class GraspCubeTask:
         self.contype = sim.expand("geom_contype")
         self.conaffinity = sim.expand("geom_conaffinity")
         self.gravcomp = sim.expand("body_gravcomp")
-        self._base_contype = int(m.geom_contype[self.distractor_geoms[0]])
-        self._base_conaff = int(m.geom_conaffinity[self.distractor_geoms[0]])
+        self._base_contype = int(m.geom_contype[self.cube_geom])
+        self._base_conaff = int(m.geom_conaffinity[self.cube_geom])
         self.contype[:, self.distractor_geoms] = 0
         self.conaffinity[:, self.distractor_geoms] = 0
         self.gravcomp[:, self.distractor_bodies] = 1.0
@@ -344,17 +345,16 @@ class GraspCubeTask:
         From MuJoCo ``contact`` sensors (net force of all pad-cube contacts), measured during the
         last physics substep of the control step.
         """
-        sd = self.sim.sensordata
-        return np.stack(
-            [np.linalg.norm(sd[:, a : a + 3], axis=1) for a in self.pad_force_adr], axis=1
-        )
+        f = self.sim.sensordata[:, self.pad_force_idx].reshape(-1, 2, 3)
+        return np.sqrt(np.einsum("npk,npk->np", f, f))
 
     def evaluate(self) -> tuple[np.ndarray, dict[str, np.ndarray]]:
         """Reward and info arrays for the current state (advances the hold counter)."""
         r = self.cfg.reward
         tcp = self.ctl.tcp_pos()
         cube = self.cube_pos()
-        dist = np.linalg.norm(tcp - cube, axis=1)
+        diff = tcp - cube
+        dist = np.sqrt(np.einsum("ni,ni->n", diff, diff))
         height = cube[:, 2]
 
         approach = r.approach_weight * (1.0 - np.tanh(r.approach_scale * dist))
