@@ -2,7 +2,8 @@
 
     python benchmarks/bench_mjx.py [--num-envs 1024 4096 16384] [--json OUT]
 
-Steps the same MJCF (physics only: sensors stripped, MJX does not implement contact sensors)
+Steps the same MJCF (physics only: sensors stripped, MJX does not implement contact sensors;
+cylinders replaced by boxes, MJX has no cylinder-box collision)
 with ``jax.vmap(mjx.step)`` inside a ``lax.scan`` of ``frame_skip`` substeps, jitted, from the
 same initial state (cube on the table, robot at home, the arm servoing to a fixed target).
 Reports physics steps/s after compilation, and the compile time.
@@ -33,11 +34,16 @@ def main() -> None:
     from mujoco import mjx
 
     from lerobot_grasp.envs.scene import HOME_QPOS, build_scene_xml
-    from lerobot_grasp.envs.tasks.grasp_cube import GraspCubeConfig, GraspCubeTask
+    from lerobot_grasp.envs.tasks.grasp_cube import GraspCubeConfig, GraspCubeTask, default_levels
 
-    cfg = GraspCubeConfig(curriculum_level=args.level, max_distractors=5 if args.level == 3 else 0)
+    if args.level == 3:
+        cfg = GraspCubeConfig(curriculum_level=3)
+    else:  # no distractor bodies at all (MJX cannot park them per env)
+        cfg = GraspCubeConfig(curriculum_level=0, max_distractors=0, levels=default_levels()[:1])
     task = GraspCubeTask(cfg)
     xml = re.sub(r"<sensor>.*?</sensor>", "", build_scene_xml(task.scene), flags=re.S)
+    # MJX implements no cylinder-box collisions: the cylinder distractors become boxes.
+    xml = re.sub(r'type="cylinder" size="([0-9.]+) ([0-9.]+)"', r'type="box" size="\1 \1 \2"', xml)
     model = mujoco.MjModel.from_xml_string(xml)
     data = mujoco.MjData(model)
     data.qpos[:7] = HOME_QPOS
