@@ -12,6 +12,8 @@ Action modes (``action_mode``), all normalised to [-1, 1] with the gripper last:
 * ``ee_delta`` (7-D): Cartesian TCP displacement (``max_ee_step`` metres per step per axis) and
   rotation (``max_ee_rot_step`` radians per step, world-frame axis-angle), solved by damped
   least-squares differential IK on the MuJoCo model.
+* ``ee_delta_pos`` (4-D): TCP displacement only; the hand keeps pointing down at its home yaw
+  (ManiSkill's ``pd_ee_delta_pos``; what the PPO presets learn fastest with).
 
 In every mode the commanded joint targets move at most ``joint_speed_scale`` x the published
 joint velocity limits per second, so a jumpy policy cannot make the servo exceed them (and what
@@ -34,7 +36,7 @@ from lerobot_grasp.envs.scene import (
     JOINT_VEL_LIMIT,
 )
 
-ACTION_MODES = ("joint_pos", "joint_vel", "ee_delta")
+ACTION_MODES = ("joint_pos", "joint_vel", "ee_delta", "ee_delta_pos")
 NUM_ARM_JOINTS = 7
 #: Incremental modes keep the joint target within this distance of the measured joints [rad].
 MAX_TARGET_LEAD = 0.3
@@ -43,7 +45,7 @@ MAX_TARGET_LEAD = 0.3
 def action_dim(action_mode: str) -> int:
     if action_mode not in ACTION_MODES:
         raise ValueError(f"unknown action_mode {action_mode!r}; choose one of {ACTION_MODES}")
-    return 7 if action_mode == "ee_delta" else 8
+    return {"ee_delta": 7, "ee_delta_pos": 4}.get(action_mode, 8)
 
 
 def robot_state_dim(action_mode: str) -> int:
@@ -99,6 +101,8 @@ class PandaController:
         #: Current arm joint targets (N, 7) and gripper target per finger (N,).
         self.arm_target = np.tile(HOME_QPOS, (n, 1))
         self.gripper_target = np.full(n, FINGER_RANGE[1])
+        #: TCP orientation at the home pose (held by ``ee_delta_pos``).
+        self.home_rot = _home_tcp_rot(sim.model)
         #: Last (clipped) action, part of the observation.
         self.last_action = np.zeros((n, self.action_dim))
 
@@ -131,6 +135,8 @@ class PandaController:
             desired = unnormalize_joint_pos(action[:, :7])
         elif self.action_mode == "joint_vel":
             desired = self.arm_target + action[:, :7] * JOINT_VEL_LIMIT * self.control_dt
+        elif self.action_mode == "ee_delta_pos":
+            desired = self.arm_target + self._diff_ik_pos(action[:, :3])
         else:
             # Integrate the Cartesian command on the commanded configuration (the servo lags the
             # target), with the Jacobian at the measured one; bounded wind-up below.
@@ -161,6 +167,17 @@ class PandaController:
         )
         return dls_step(jac, err, self.ik_damping)
 
+    def _diff_ik_pos(self, delta: np.ndarray) -> np.ndarray:
+        """Joint step for a TCP displacement, holding the home orientation."""
+        sim = self.sim
+        tcp = sim.site_xpos[:, self.tcp_site]
+        jacp, jacr = sim.batch.jac(np.full(sim.num_envs, self.hand_body), tcp)
+        jac = np.concatenate([jacp[:, :, self.arm_dadr], jacr[:, :, self.arm_dadr]], axis=1)
+        rot = self.tcp_mat()
+        rot_err = 0.5 * sum(np.cross(rot[:, :, i], self.home_rot[:, i]) for i in range(3))
+        err = np.concatenate([delta * self.max_ee_step, np.clip(rot_err, -self.max_ee_rot_step, self.max_ee_rot_step)], axis=1)
+        return dls_step(jac, err, self.ik_damping)
+
     # ------------------------------------------------------------------ observation
     def observe(self) -> np.ndarray:
         """``agent_pos``: q (7), dq (7), gripper opening [m] (1), fingertips xyz (6), last action."""
@@ -176,6 +193,13 @@ class PandaController:
 
     def tcp_mat(self) -> np.ndarray:
         return self.sim.site_xmat[:, self.tcp_site].reshape(-1, 3, 3)
+
+
+def _home_tcp_rot(model) -> np.ndarray:
+    data = mujoco.MjData(model)
+    data.qpos[[model.jnt_qposadr[model.joint(n).id] for n in JOINT_NAMES]] = HOME_QPOS
+    mujoco.mj_kinematics(model, data)
+    return data.site("tcp").xmat.reshape(3, 3).copy()
 
 
 def dls_step(jac: np.ndarray, err: np.ndarray, damping: float) -> np.ndarray:

@@ -134,6 +134,47 @@ class ManipulationVectorEnv(VectorEnv):
         sel = slice(None) if env_ids is None else np.asarray(env_ids)
         self.next_levels[sel] = level
 
+    # ------------------------------------------------------------------ exact save / restore
+    def state_dict(self) -> dict[str, np.ndarray]:
+        """Everything that determines the future of every env (for exactly resumable training)."""
+        out = {"sim.state": self.sim.batch.state.copy()}
+        for name, values in self.sim._expanded_fields().items():
+            out[f"model.{name}"] = values.copy()
+        for owner, names in self._STATEFUL.items():
+            obj = {"env": self, "controller": self.controller, "task": self._task}[owner]
+            for name in names:
+                out[f"{owner}.{name}"] = np.array(getattr(obj, name), copy=True)
+        return out
+
+    def load_state_dict(self, state: dict[str, np.ndarray]) -> None:
+        if state["sim.state"].shape != self.sim.batch.state.shape:
+            raise ValueError(
+                f"saved env state has shape {state['sim.state'].shape}, this env {self.sim.batch.state.shape} "
+                "(different num_envs or task)"
+            )
+        self.sim.batch.state[...] = state["sim.state"]
+        for key, values in state.items():
+            if key.startswith("model."):
+                self.sim.expand(key[len("model."):])[...] = values
+        for owner, names in self._STATEFUL.items():
+            obj = {"env": self, "controller": self.controller, "task": self._task}[owner]
+            for name in names:
+                getattr(obj, name)[...] = state[f"{owner}.{name}"]
+        if getattr(self._task, "randomize", False):
+            self.sim.set_const()  # constants derived from the randomised masses
+        self.sim.forward()
+        self._needs_reset = False
+
+    _STATEFUL = {
+        "env": ("keys", "episodes", "elapsed", "levels", "next_levels"),
+        "controller": ("arm_target", "gripper_target", "last_action"),
+        "task": ("hold_count", "success", "cube_half"),
+    }
+
+    def observe(self) -> dict:
+        """The current observation (as the last ``step``/``reset`` returned it)."""
+        return self._observe()
+
     # ------------------------------------------------------------------ reset
     def reset(self, *, seed=None, options: dict | None = None):
         options = dict(options or {})

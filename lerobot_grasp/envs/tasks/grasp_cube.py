@@ -37,6 +37,8 @@ class CurriculumLevel:
     pos_range: float  # cube xy offset from the nominal position, uniform in [-r, r] per axis [m]
     rot_range: float  # cube yaw, uniform in [-r, r] [rad]
     num_distractors: int = 0
+    #: > 0: positions outside the inner square [-min, min]^2 only (generalisation tests).
+    pos_range_min: float = 0.0
 
 
 def default_levels() -> list[CurriculumLevel]:
@@ -106,6 +108,8 @@ class GraspCubeConfig:
     curriculum_level: int = 0
     levels: list[CurriculumLevel] = field(default_factory=default_levels)
     randomization: str = "none"  # none | train | heldout
+    #: Explicit ranges, overriding the ``randomization`` preset (generalisation suites).
+    custom_randomization: DomainRandomization | None = None
     reward: GraspRewardConfig = field(default_factory=GraspRewardConfig)
     lift_height: float = 0.1  # m, for is_lifted
     success_hold_steps: int = 10
@@ -178,7 +182,7 @@ class GraspCubeTask:
     def __init__(self, cfg: GraspCubeConfig) -> None:
         cfg.validate()
         self.cfg = cfg
-        self.dr = RANDOMIZATION_PRESETS[cfg.randomization]
+        self.dr = cfg.custom_randomization or RANDOMIZATION_PRESETS[cfg.randomization]
         half = cfg.cube_size / 2
         objects = [
             ObjectSpec(
@@ -286,8 +290,17 @@ class GraspCubeTask:
         half = self.cube_half[ids]
 
         # Cube pose.
-        u = rng.uniform(keys, episodes, stream=2, num=3)
-        xy = np.asarray(cfg.cube_nominal_xy) + (2 * u[:, :2] - 1) * pos_range[:, None]
+        u = rng.uniform(keys, episodes, stream=2, num=5)
+        offset = (2 * u[:, :2] - 1) * pos_range[:, None]
+        pos_min = np.array([cfg.levels[lv].pos_range_min for lv in range(len(cfg.levels))])[levels]
+        if np.any(pos_min > 0):  # push one axis (chosen at random) outside the inner square
+            axis = (u[:, 3] < 0.5).astype(np.int64)
+            sign = np.where(u[:, 4] < 0.5, -1.0, 1.0)
+            mag = pos_min + (pos_range - pos_min) * np.abs(2 * u[np.arange(n), axis] - 1)
+            outer = offset.copy()
+            outer[np.arange(n), axis] = sign * mag
+            offset = np.where((pos_min > 0)[:, None], outer, offset)
+        xy = np.asarray(cfg.cube_nominal_xy) + offset
         yaw = (2 * u[:, 2] - 1) * rot_range
         sim.qpos[ids, self.cube_qadr : self.cube_qadr + 3] = np.column_stack([xy, half])
         sim.qpos[ids, self.cube_qadr + 3 : self.cube_qadr + 7] = yaw_quat(yaw)

@@ -1,0 +1,343 @@
+"""The PPO runner: rollouts on the batched env, updates, curriculum, logging, checkpoints.
+
+Checkpoints follow lerobot-train's layout::
+
+    output_dir/checkpoints/<iteration:06d>/pretrained_model/   config.json, model.safetensors,
+                                                              policy_*processor*, train_config.json
+    output_dir/checkpoints/<iteration:06d>/training_state/     optimizer, RNGs, curriculum, env state
+    output_dir/checkpoints/last -> <iteration:06d>
+
+Each checkpoint is written to a temporary folder and renamed into place, and ``last`` is swapped
+atomically, so an interrupted run always leaves a complete checkpoint.  ``--resume=true``
+restores everything a future step depends on (weights, optimiser, learning rate, observation
+statistics, curriculum, env physics state, RNGs), so a resumed run continues bit-for-bit like an
+uninterrupted one (tested).
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+import os
+import shutil
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+import torch.distributed as dist
+from safetensors.numpy import load_file as load_np, save_file as save_np
+from safetensors.torch import load_file as load_pt, save_file as save_pt
+
+from lerobot_grasp.envs.curriculum import SuccessCurriculum
+from lerobot_grasp.rl.ppo import PPO, TrainingDiverged
+from lerobot_grasp.rl.storage import RolloutStorage
+
+log = logging.getLogger("lerobot_grasp.train")
+
+
+# ----------------------------------------------------------------------------- distributed
+@dataclass
+class DistInfo:
+    rank: int = 0
+    world_size: int = 1
+    local_rank: int = 0
+
+    @property
+    def is_main(self) -> bool:
+        return self.rank == 0
+
+
+def init_distributed(device: str) -> DistInfo:
+    """Join the process group torchrun set up (gloo on CPU, NCCL on GPUs); no-op otherwise."""
+    world = int(os.environ.get("WORLD_SIZE", "1"))
+    if world <= 1:
+        return DistInfo()
+    if not dist.is_initialized():
+        backend = "nccl" if device.startswith("cuda") else "gloo"
+        dist.init_process_group(backend=backend)
+    return DistInfo(dist.get_rank(), dist.get_world_size(), int(os.environ.get("LOCAL_RANK", "0")))
+
+
+def all_reduce_sum(t: torch.Tensor) -> torch.Tensor:
+    if dist.is_initialized() and dist.get_world_size() > 1:
+        dist.all_reduce(t, op=dist.ReduceOp.SUM)
+    return t
+
+
+# ----------------------------------------------------------------------------- runner
+@dataclass
+class IterationLog:
+    iteration: int
+    env_steps: int
+    wall_s: float
+    curriculum_level: int
+    stats: dict = field(default_factory=dict)
+
+
+class PPORunner:
+    def __init__(self, cfg, env, policy, eval_env=None, dist_info: DistInfo | None = None) -> None:
+        self.cfg = cfg
+        self.env = env
+        self.eval_env = eval_env
+        self.policy = policy
+        self.dist = dist_info or DistInfo()
+        self.device = torch.device(policy.config.device)
+        self.model = policy.model
+        pcfg = policy.config
+        self.ppo = PPO(self.model, pcfg, self.device)
+        self.num_envs = env.num_envs
+        obs_dim = sum(pcfg.input_features[k].shape[0] for k in pcfg.observation_keys)
+        self.storage = RolloutStorage(pcfg.num_steps_per_env, self.num_envs, obs_dim, policy.action_dim, self.device)
+        self.curriculum = SuccessCurriculum(cfg.curriculum, len(env.cfg.levels))
+        self.np_rng = np.random.default_rng(cfg.seed + 7919 * self.dist.rank)
+        self.torch_gen = torch.Generator().manual_seed(cfg.seed + 104729 * self.dist.rank)
+        self.iteration = 0
+        self.env_steps = 0
+        self.wall_s = 0.0
+        self.ep_return = np.zeros(self.num_envs)
+        self.ep_len = np.zeros(self.num_envs, dtype=np.int64)
+        self.history: list[dict] = []
+        self.best_eval: float | None = None
+        self.reached_target_at: dict | None = None
+        self.obs = None
+
+    # ------------------------------------------------------------------ helpers
+    def _flat(self, obs: dict) -> torch.Tensor:
+        parts = [obs["agent_pos"], obs["environment_state"]][: len(self.policy.obs_keys)]
+        x = torch.from_numpy(np.concatenate(parts, axis=1)).to(self.device, torch.float32)
+        if not torch.isfinite(x).all():
+            raise TrainingDiverged("the environment returned a NaN/inf observation")
+        return x
+
+    def _sync_parameters(self) -> None:
+        if self.dist.world_size > 1:
+            for t in list(self.model.parameters()) + list(self.model.buffers()):
+                dist.broadcast(t.data, src=0)
+
+    # ------------------------------------------------------------------ rollout
+    @torch.inference_mode()
+    def rollout(self) -> dict:
+        cfg, pcfg, model = self.cfg, self.policy.config, self.model
+        finished = {"success": [], "level": [], "return": [], "length": [], "grasped": [], "lifted": []}
+        if self.obs is None:
+            self.env.set_curriculum_level(self.curriculum.sample_levels(self.num_envs, self.np_rng))
+            obs, _ = self.env.reset(seed=cfg.seed + self.dist.rank * self.num_envs)
+            self.obs = self._flat(obs)
+            self.phase_flags = np.zeros((self.num_envs, 2), dtype=bool)
+        reduce = all_reduce_sum if self.dist.world_size > 1 else None
+        for _ in range(pcfg.num_steps_per_env):
+            obs = self.obs
+            if pcfg.obs_normalization:
+                model.obs_norm.update(obs, reduce=reduce)
+            nobs = model.normalize(obs)
+            pi = model.distribution(nobs)
+            noise = torch.randn(pi.mean.shape, generator=self.torch_gen).to(self.device)
+            actions = pi.mean + pi.stddev * noise
+            log_prob = pi.log_prob(actions).sum(-1)
+            value = model.value(nobs)
+            next_obs, reward, term, trunc, info = self.env.step(actions.clamp(-1.0, 1.0).cpu().numpy())
+            reward = np.asarray(reward, dtype=np.float64)
+            self.ep_return += reward
+            self.ep_len += 1
+            self.phase_flags[:, 0] |= info["is_grasped"]
+            self.phase_flags[:, 1] |= info["is_lifted"]
+            r = torch.from_numpy(reward).to(self.device, torch.float32)
+            done = term | trunc
+            if trunc.any():  # time-out bootstrapping: the episode did not really end
+                final = self._flat(info["final_obs"])
+                v_final = model.value(model.normalize(final))
+                r = r + pcfg.gamma * v_final * torch.from_numpy(trunc & ~term).to(self.device, torch.float32)
+            self.storage.add(obs, actions, log_prob, value, r, torch.from_numpy(done).to(self.device, torch.float32),
+                             pi.mean, pi.stddev)
+            if done.any():
+                fi = info["final_info"]
+                finished["success"].append(fi["is_success"][done])
+                finished["level"].append(fi["curriculum_level"][done])
+                finished["return"].append(self.ep_return[done])
+                finished["length"].append(self.ep_len[done])
+                finished["grasped"].append(self.phase_flags[done, 0])
+                finished["lifted"].append(self.phase_flags[done, 1])
+                self.ep_return[done] = 0.0
+                self.ep_len[done] = 0
+                self.phase_flags[done] = False
+            self.obs = self._flat(next_obs)
+        last_value = model.value(model.normalize(self.obs))
+        self.storage.finish(last_value, pcfg.gamma, pcfg.lam)
+        self.env_steps += pcfg.num_steps_per_env * self.num_envs * self.dist.world_size
+        return {k: (np.concatenate(v) if v else np.zeros(0)) for k, v in finished.items()}
+
+    # ------------------------------------------------------------------ one iteration
+    def iterate(self) -> IterationLog:
+        t0 = time.perf_counter()
+        fin = self.rollout()
+        t1 = time.perf_counter()
+        stats = self.ppo.update(self.storage, self.torch_gen)
+        if self.dist.world_size > 1:
+            self.check_ranks_in_sync()
+        t2 = time.perf_counter()
+        # Curriculum statistics summed over ranks, so every rank takes the same decision.
+        level = self.curriculum.level
+        at = fin["level"] == level
+        counts = torch.tensor([float(at.sum()), float(fin["success"][at].sum())], dtype=torch.float64)
+        all_reduce_sum(counts)
+        self.curriculum.episodes += int(counts[0])
+        self.curriculum.successes += int(counts[1])
+        rate_at_level = self.curriculum.success_rate()
+        promoted = self.curriculum.update()
+        self.env.set_curriculum_level(self.curriculum.sample_levels(self.num_envs, self.np_rng))
+        self.iteration += 1
+        self.wall_s += t2 - t0
+        stats.update(
+            rollout_s=t1 - t0, update_s=t2 - t1,
+            env_steps_per_s=self.policy.config.num_steps_per_env * self.num_envs / max(t1 - t0, 1e-9),
+            episodes=int(len(fin["success"])),
+            mean_return=float(fin["return"].mean()) if len(fin["return"]) else float("nan"),
+            success_rate=float(fin["success"].mean()) if len(fin["success"]) else float("nan"),
+            success_rate_at_level=rate_at_level, promoted=bool(promoted),
+        )
+        for lv in range(len(self.env.cfg.levels)):
+            sel = fin["level"] == lv
+            if sel.any():
+                stats[f"success_level{lv}"] = float(fin["success"][sel].mean())
+                stats[f"grasp_level{lv}"] = float(fin["grasped"][sel].mean())
+                stats[f"lift_level{lv}"] = float(fin["lifted"][sel].mean())
+        return IterationLog(self.iteration, self.env_steps, self.wall_s, level, stats)
+
+    def check_ranks_in_sync(self) -> None:
+        """Every rank must hold identical parameters and observation statistics after an update."""
+        with torch.no_grad():
+            flat = torch.cat([t.detach().double().reshape(-1).cpu() for t in
+                              list(self.model.parameters()) + list(self.model.buffers())])
+            lo, hi = flat.clone(), flat.clone()
+            dist.all_reduce(lo, op=dist.ReduceOp.MIN)
+            dist.all_reduce(hi, op=dist.ReduceOp.MAX)
+        if not torch.equal(lo, hi):
+            raise RuntimeError(f"ranks diverged at iteration {self.iteration}: parameters differ across ranks")
+        if self.dist.is_main and (self.iteration % 10 == 0 or self.iteration < 1):
+            log.info("iteration %d: %d ranks in sync (parameters identical)", self.iteration, self.dist.world_size)
+
+    # ------------------------------------------------------------------ evaluation
+    @torch.inference_mode()
+    def evaluate(self, seed: int = 10_000_000) -> float:
+        """Deterministic success rate on ``eval_env`` (all envs one episode, held-out seeds)."""
+        env = self.eval_env
+        obs, _ = env.reset(seed=seed, options={"curriculum_level": len(env.cfg.levels) - 1})
+        done = np.zeros(env.num_envs, dtype=bool)
+        success = np.zeros(env.num_envs, dtype=bool)
+        for _ in range(env._max_episode_steps):
+            a = self.model(self._flat(obs)).clamp(-1, 1).cpu().numpy()
+            obs, _, term, trunc, info = env.step(a)
+            success |= info["is_success"] & ~done
+            done |= term | trunc
+            if done.all():
+                break
+        return float(success.mean())
+
+    # ------------------------------------------------------------------ checkpoints
+    def save_checkpoint(self, output_dir: Path, train_config_json: str, processors) -> Path:
+        """Write ``checkpoints/<it>`` atomically and point ``last`` at it (rank 0 only)."""
+        ckpts = Path(output_dir) / "checkpoints"
+        name = f"{self.iteration:06d}"
+        final = ckpts / name
+        tmp = ckpts / f".tmp_{name}_{os.getpid()}"
+        if self.dist.is_main:
+            if tmp.exists():
+                shutil.rmtree(tmp)
+            pm = tmp / "pretrained_model"
+            self.policy.save_pretrained(pm)
+            for proc in processors:
+                proc.save_pretrained(pm)
+            (pm / "train_config.json").write_text(train_config_json)
+        self._save_training_state(tmp / "training_state")
+        if dist.is_initialized():
+            dist.barrier()
+        if self.dist.is_main:
+            if final.exists():
+                shutil.rmtree(final)
+            os.replace(tmp, final)
+            link_tmp = ckpts / f".last_{os.getpid()}"
+            if link_tmp.is_symlink() or link_tmp.exists():
+                link_tmp.unlink()
+            os.symlink(name, link_tmp)
+            os.replace(link_tmp, ckpts / "last")
+        if dist.is_initialized():
+            dist.barrier()
+        return final
+
+    def _save_training_state(self, d: Path) -> None:
+        d.mkdir(parents=True, exist_ok=True)
+        r = self.dist.rank
+        if self.dist.is_main:
+            opt = self.ppo.optimizer.state_dict()
+            tensors = {}
+            for pid, st in opt["state"].items():
+                for k, v in st.items():
+                    tensors[f"{pid}.{k}"] = v if torch.is_tensor(v) else torch.tensor(v)
+            save_pt(tensors, str(d / "optimizer_state.safetensors"))
+            meta = {
+                "iteration": self.iteration, "env_steps": self.env_steps, "wall_s": self.wall_s,
+                "learning_rate": self.ppo.learning_rate, "curriculum": self.curriculum.state_dict(),
+                "param_groups": opt["param_groups"], "world_size": self.dist.world_size,
+                "best_eval": self.best_eval, "reached_target_at": self.reached_target_at,
+                "history": self.history,
+            }
+            (d / "trainer_state.json").write_text(json.dumps(meta))
+        # Per rank: env physics, episode accumulators, RNGs, current observation.
+        env_state = self.env.state_dict()
+        env_state.update(
+            {"runner.ep_return": self.ep_return, "runner.ep_len": self.ep_len, "runner.phase_flags": self.phase_flags,
+             "runner.obs": self.obs.cpu().numpy(),
+             "rng.torch_gen": self.torch_gen.get_state().numpy(),
+             "rng.numpy": np.frombuffer(json.dumps(self.np_rng.bit_generator.state).encode(), dtype=np.uint8)}
+        )
+        save_np({k: np.ascontiguousarray(v) for k, v in env_state.items()}, str(d / f"rank{r}_state.safetensors"))
+
+    def load_checkpoint(self, ckpt: Path) -> None:
+        d = Path(ckpt) / "training_state"
+        weights = load_pt(str(Path(ckpt) / "pretrained_model" / "model.safetensors"), device=str(self.device))
+        missing, unexpected = self.policy.load_state_dict(weights, strict=False)
+        if missing or unexpected:
+            raise ValueError(f"checkpoint {ckpt} does not match the policy: missing {missing}, unexpected {unexpected}")
+        meta = json.loads((d / "trainer_state.json").read_text())
+        self.iteration, self.env_steps, self.wall_s = meta["iteration"], meta["env_steps"], meta["wall_s"]
+        self.ppo.learning_rate = meta["learning_rate"]
+        self.curriculum.load_state_dict(meta["curriculum"])
+        self.best_eval, self.reached_target_at = meta.get("best_eval"), meta.get("reached_target_at")
+        self.history = meta.get("history", [])
+        tensors = load_pt(str(d / "optimizer_state.safetensors"))
+        state: dict = {}
+        for key, v in tensors.items():
+            pid, name = key.split(".", 1)
+            state.setdefault(int(pid), {})[name] = v.to(self.device) if name != "step" else v
+        self.ppo.optimizer.load_state_dict({"state": state, "param_groups": meta["param_groups"]})
+        for g in self.ppo.optimizer.param_groups:
+            g["lr"] = self.ppo.learning_rate
+        rank_file = d / f"rank{self.dist.rank}_state.safetensors"
+        if meta["world_size"] == self.dist.world_size and rank_file.exists():
+            st = load_np(str(rank_file))
+            self.env.load_state_dict({k: v for k, v in st.items() if not k.startswith(("runner.", "rng."))})
+            self.ep_return[:] = st["runner.ep_return"]
+            self.ep_len[:] = st["runner.ep_len"]
+            self.phase_flags = st["runner.phase_flags"].copy()
+            self.obs = torch.from_numpy(st["runner.obs"]).to(self.device)
+            self.torch_gen.set_state(torch.from_numpy(st["rng.torch_gen"].copy()))
+            self.np_rng.bit_generator.state = json.loads(st["rng.numpy"].tobytes().decode())
+        else:
+            log.warning(
+                "checkpoint was written by %d rank(s), this run has %d: weights, optimiser and curriculum "
+                "resume; envs start new episodes", meta["world_size"], self.dist.world_size,
+            )
+            self.obs = None
+
+
+def format_stats(it: IterationLog) -> str:
+    s = it.stats
+    parts = [f"it {it.iteration}", f"lvl {it.curriculum_level}", f"steps {it.env_steps / 1e6:.2f}M"]
+    if not math.isnan(s.get("success_rate", float("nan"))):
+        parts.append(f"succ {s['success_rate']:.2f}")
+    parts.append(f"ret {s.get('mean_return', float('nan')):.1f}")
+    parts.append(f"{s['env_steps_per_s']:.0f} sps")
+    return " | ".join(parts)

@@ -1,0 +1,257 @@
+"""``lerobot-grasp-train``: PPO on a lerobot_grasp task, in lerobot-train's CLI style.
+
+    lerobot-grasp-train --config_path=configs/grasp_cube_ppo.yaml
+    lerobot-grasp-train --env.type=grasp_cube --num_envs=2048 --max_iterations=5000   # the spec's line
+    lerobot-grasp-train --config_path=... --max_minutes=10 --output_dir=outputs/run1
+    lerobot-grasp-train --output_dir=outputs/run1 --resume=true
+    lerobot-grasp-train --config_path=... --policy.path=DIR     # start from a (BC-)pretrained policy
+    torchrun --nproc_per_node=K $(which lerobot-grasp-train) ...  # K ranks, one env batch each
+"""
+
+
+import datetime as dt
+import json
+import logging
+import math
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import draccus
+import torch
+from lerobot.configs import parser
+from lerobot.configs.policies import PreTrainedConfig
+from lerobot.envs.configs import EnvConfig
+from lerobot.envs.utils import env_to_policy_features
+from lerobot.utils.constants import ACTION
+
+import lerobot_grasp.plugin  # noqa: F401  (registers env and policy types)
+from lerobot_grasp.envs.configs import GraspCubeEnv
+from lerobot_grasp.envs.curriculum import CurriculumConfig
+from lerobot_grasp.policies.grasp_ppo.configuration_grasp_ppo import GraspPPOConfig
+
+log = logging.getLogger("lerobot_grasp.train")
+
+
+@dataclass
+class TrainPPOConfig:
+    env: EnvConfig = field(default_factory=lambda: GraspCubeEnv(action_mode="ee_delta_pos"))
+    policy: GraspPPOConfig = field(default_factory=GraspPPOConfig)
+    num_envs: int = 2048
+    max_iterations: int = 5000
+    #: Wall-clock budget in minutes (stops after the iteration that crosses it); None = no limit.
+    max_minutes: float | None = None
+    seed: int = 1
+    output_dir: Path | None = None
+    resume: bool = False
+    save_freq: int = 50  # iterations between checkpoints
+    curriculum: CurriculumConfig = field(default_factory=CurriculumConfig)
+    #: Deterministic evaluation at the last curriculum level every ``eval_freq`` iterations
+    #: (0: never) on ``eval_episodes`` held-out episodes; training stops once it reaches
+    #: ``target_success`` (None: never stop early).
+    eval_freq: int = 10
+    eval_episodes: int = 100
+    target_success: float | None = None
+    num_threads: int | None = None
+    progress_bar: bool = True
+
+    def validate(self) -> None:
+        policy_path = parser.get_path_arg("policy")
+        if policy_path:
+            overrides = parser.get_cli_overrides("policy") or []
+            self.policy = PreTrainedConfig.from_pretrained(policy_path, cli_overrides=overrides)
+            self.policy.pretrained_path = Path(policy_path)
+        if not isinstance(self.policy, GraspPPOConfig):
+            raise ValueError(f"lerobot-grasp-train trains policy.type=grasp_ppo, got {self.policy.type!r}")
+        checks = [
+            (self.num_envs >= 1, f"num_envs must be >= 1, got {self.num_envs}"),
+            (self.max_iterations >= 1, f"max_iterations must be >= 1, got {self.max_iterations}"),
+            (self.max_minutes is None or self.max_minutes > 0, f"max_minutes must be > 0, got {self.max_minutes}"),
+            (self.save_freq >= 1, f"save_freq must be >= 1, got {self.save_freq}"),
+            (self.eval_freq >= 0, f"eval_freq must be >= 0, got {self.eval_freq}"),
+            (self.target_success is None or 0 < self.target_success <= 1, "target_success must be in (0, 1]"),
+            ((self.num_envs * self.policy.num_steps_per_env) % self.policy.num_mini_batches == 0
+             or self.num_envs * self.policy.num_steps_per_env >= self.policy.num_mini_batches,
+             "num_envs * policy.num_steps_per_env must be >= policy.num_mini_batches"),
+        ]
+        for ok, msg in checks:
+            if not ok:
+                raise ValueError(msg)
+        if self.env.vectorization != "batched":
+            raise ValueError("lerobot-grasp-train needs env.vectorization=batched")
+        if self.output_dir is None:
+            if self.resume:
+                raise ValueError("--resume=true needs --output_dir=<the run to resume>")
+            stamp = dt.datetime.now().strftime("%Y-%m-%d/%H-%M-%S")
+            self.output_dir = Path("outputs/train") / f"{stamp}_{self.env.type}_ppo"
+        self.curriculum.validate(self.env.NUM_LEVELS)
+
+    @classmethod
+    def __get_path_fields__(cls) -> list[str]:
+        return ["policy"]
+
+
+def _make_env(cfg: TrainPPOConfig, num_envs: int, autoreset: bool = True):
+    import gymnasium as gym
+
+    kwargs = {**cfg.env.gym_kwargs, "num_threads": cfg.num_threads, "autoreset": autoreset, "render_mode": None}
+    return gym.make_vec(cfg.env.gym_id, num_envs=num_envs, vectorization_mode="vector_entry_point", **kwargs)
+
+
+def build(cfg: TrainPPOConfig):
+    """Env, policy and runner for a validated config."""
+    from lerobot_grasp.policies.grasp_ppo.modeling_grasp_ppo import GraspPPOPolicy
+    from lerobot_grasp.rl.runner import PPORunner, init_distributed
+
+    pcfg = cfg.policy
+    dist_info = init_distributed(pcfg.device)
+    if dist_info.world_size > 1 and pcfg.device.startswith("cuda"):
+        pcfg.device = f"cuda:{dist_info.local_rank}"
+        torch.cuda.set_device(dist_info.local_rank)
+    torch.manual_seed(cfg.seed + dist_info.rank)
+    env = _make_env(cfg, cfg.num_envs)
+    features = env_to_policy_features(cfg.env)
+    if pcfg.pretrained_path:
+        want = pcfg.action_feature.shape if pcfg.action_feature else None
+        have = features[ACTION].shape
+        if want != have:
+            raise ValueError(
+                f"the pretrained policy acts in {want} but env.action_mode={cfg.env.action_mode!r} has actions "
+                f"{have}; pass the --env.action_mode the policy was trained with"
+            )
+        policy = GraspPPOPolicy.from_pretrained(pcfg.pretrained_path, config=pcfg)
+    else:
+        pcfg.input_features = {k: f for k, f in features.items() if k != ACTION}
+        pcfg.output_features = {ACTION: features[ACTION]}
+        policy = GraspPPOPolicy(pcfg)
+    policy.to(pcfg.device).train()
+    eval_env = _make_env(cfg, cfg.eval_episodes, autoreset=False) if (dist_info.is_main and cfg.eval_freq) else None
+    runner = PPORunner(cfg, env, policy, eval_env=eval_env, dist_info=dist_info)
+    runner._sync_parameters()
+    return runner
+
+
+def _train_config_json(cfg: TrainPPOConfig) -> str:
+    return json.dumps(draccus.encode(cfg), indent=2, default=str)
+
+
+def train(cfg: TrainPPOConfig) -> Path:
+    """Run PPO; returns the path of the last checkpoint."""
+    from lerobot_grasp.policies.grasp_ppo.processor_grasp_ppo import make_grasp_ppo_pre_post_processors
+    from lerobot_grasp.rl.plots import plot_learning_curve
+    from lerobot_grasp.rl.runner import format_stats
+
+    out = Path(cfg.output_dir)
+    last = out / "checkpoints" / "last"
+    if not cfg.resume and last.exists():
+        raise FileExistsError(f"{out} already holds a run; pass --resume=true to continue it or a new --output_dir")
+    if cfg.resume and not last.exists():
+        raise FileNotFoundError(f"--resume=true but {last} does not exist")
+    runner = build(cfg)
+    if cfg.resume:
+        runner.load_checkpoint(last.resolve())
+        log.info("resumed from %s at iteration %d", last.resolve(), runner.iteration)
+    main = runner.dist.is_main
+    out.mkdir(parents=True, exist_ok=True)
+    processors = make_grasp_ppo_pre_post_processors(runner.policy.config)
+    train_json = _train_config_json(cfg)
+    writer = None
+    if main:
+        from torch.utils.tensorboard import SummaryWriter
+
+        writer = SummaryWriter(str(out / "tensorboard"))
+    bar = None
+    if main and cfg.progress_bar:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=cfg.max_iterations, initial=runner.iteration, desc="PPO", unit="it", dynamic_ncols=True)
+    budget_s = cfg.max_minutes * 60 if cfg.max_minutes else math.inf
+    start_wall = runner.wall_s
+    t_start = time.perf_counter()
+    stop_reason = "max_iterations"
+    try:
+        while runner.iteration < cfg.max_iterations:
+            it = runner.iterate()
+            final_level = runner.curriculum.level == len(runner.env.cfg.levels) - 1
+            if runner.eval_env is not None and final_level and cfg.eval_freq and it.iteration % cfg.eval_freq == 0:
+                t_e = time.perf_counter()
+                it.stats["eval_success"] = runner.evaluate()
+                t_start += time.perf_counter() - t_e  # evaluation time is not training time
+                runner.best_eval = max(runner.best_eval or 0.0, it.stats["eval_success"])
+                if cfg.target_success and it.stats["eval_success"] >= cfg.target_success and runner.reached_target_at is None:
+                    runner.reached_target_at = {"iteration": it.iteration, "env_steps": it.env_steps, "wall_s": it.wall_s}
+            record = {"iteration": it.iteration, "env_steps": it.env_steps, "wall_s": it.wall_s,
+                      "curriculum_level": it.curriculum_level, **it.stats}
+            runner.history.append(record)
+            if main:
+                for k, v in it.stats.items():
+                    if isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v):
+                        writer.add_scalar(f"train/{k}", v, it.env_steps)
+                writer.add_scalar("train/curriculum_level", it.curriculum_level, it.env_steps)
+                if bar is not None:
+                    bar.update(1)
+                    bar.set_postfix_str(format_stats(it))
+            done_target = runner.reached_target_at is not None
+            over_budget = (runner.wall_s - start_wall) >= budget_s
+            if it.iteration % cfg.save_freq == 0 or done_target or over_budget or it.iteration == cfg.max_iterations:
+                runner.save_checkpoint(out, train_json, processors)
+                if main:
+                    plot_learning_curve(runner.history, out / "learning_curve.png")
+            if done_target:
+                stop_reason = "target_success"
+                break
+            if over_budget:
+                stop_reason = "max_minutes"
+                break
+    finally:
+        if bar is not None:
+            bar.close()
+        if writer is not None:
+            writer.close()
+    if main:
+        summary = {"stop_reason": stop_reason, "iterations": runner.iteration, "env_steps": runner.env_steps,
+                   "train_wall_s": runner.wall_s, "final_curriculum_level": runner.curriculum.level,
+                   "best_eval_success": runner.best_eval, "reached_target_at": runner.reached_target_at}
+        (out / "train_summary.json").write_text(json.dumps(summary, indent=1))
+        log.info("training stopped (%s): %s", stop_reason, summary)
+    return out / "checkpoints" / "last"
+
+
+def resume_config(cfg: TrainPPOConfig, argv: list[str]) -> TrainPPOConfig:
+    """The saved config of the run in ``cfg.output_dir``, with this command line's flags on top."""
+    if cfg.output_dir is None:
+        raise ValueError("--resume=true needs --output_dir=<the run to resume>")
+    saved = Path(cfg.output_dir) / "checkpoints" / "last" / "pretrained_model" / "train_config.json"
+    if not saved.exists():
+        raise FileNotFoundError(f"--resume=true but {saved} does not exist (no checkpoint in {cfg.output_dir})")
+    args = [a for a in argv if not a.startswith("--config_path")]
+    return draccus.parse(config_class=TrainPPOConfig, config_path=str(saved), args=args)
+
+
+@parser.wrap()
+def train_cli(cfg: TrainPPOConfig) -> None:
+    if cfg.resume:
+        cfg = resume_config(cfg, sys.argv[1:])
+    cfg.validate()
+    train(cfg)
+
+
+def main() -> None:
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(message)s")
+    logging.getLogger("lerobot_grasp").setLevel(logging.INFO)
+    try:
+        train_cli()
+    except (ValueError, FileExistsError, FileNotFoundError, draccus.utils.ParsingError) as exc:
+        raise SystemExit(f"lerobot-grasp-train: error: {root_cause(exc)}") from None
+
+
+def root_cause(exc: BaseException) -> BaseException:
+    """The innermost cause (draccus wraps config validation errors in ParsingError)."""
+    while exc.__cause__ is not None:
+        exc = exc.__cause__
+    return exc
+
+
+if __name__ == "__main__":
+    main()
