@@ -242,7 +242,7 @@ class PPORunner:
         ckpts = Path(output_dir) / "checkpoints"
         name = f"{self.iteration:06d}"
         final = ckpts / name
-        tmp = ckpts / f".tmp_{name}_{os.getpid()}"
+        tmp = ckpts / f".tmp_{name}"  # shared by all ranks; renamed into place when complete
         if self.dist.is_main:
             if tmp.exists():
                 shutil.rmtree(tmp)
@@ -251,6 +251,8 @@ class PPORunner:
             for proc in processors:
                 proc.save_pretrained(pm)
             (pm / "train_config.json").write_text(train_config_json)
+        if dist.is_initialized():
+            dist.barrier()
         self._save_training_state(tmp / "training_state")
         if dist.is_initialized():
             dist.barrier()

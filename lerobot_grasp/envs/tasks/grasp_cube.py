@@ -87,7 +87,7 @@ class GraspRewardConfig:
     grasp_weight: float = 1.0
     grasp_force_scale: float = 10.0  # N; measured pad force / scale = the spec's gripper_force
     grasp_threshold: float = 0.1  # normalised force on *each* pad that counts as grasped
-    lift_weight: float = 1.0
+    lift_weight: float = 10.0  # spec: 1.0 (its lift term then tops out at 0.3, no pull to lift)
     lift_start: float = 0.04  # m above the table; the cube rests at 0.025
     lift_max: float = 0.3  # m, clamp of the lift term
     hold_weight: float = 5.0
