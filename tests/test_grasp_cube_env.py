@@ -221,3 +221,20 @@ def test_joint_targets_respect_velocity_limits():
     prev = ctl.arm_target.copy()
     env.step(np.r_[np.ones(7), 1.0])
     assert np.all(np.abs(ctl.arm_target - prev) <= ctl.max_joint_step + 1e-12)
+
+
+def test_pressing_on_top_of_the_cube_is_not_a_grasp():
+    """Closed fingers pushed down onto the cube touch it with both pads, but do not squeeze it."""
+    env = make_single(curriculum_level=0, action_mode="ee_delta_pos")
+    obs, _ = env.reset(seed=0)
+    task = env.vec._task
+    max_contact = 0.0
+    for _ in range(60):
+        rel = obs["environment_state"][7:10]  # cube - TCP
+        target = rel + np.array([0.0, 0.0, 0.02])  # aim 2 cm above the centre: pads land on the top face
+        a = np.r_[np.clip(target / 0.02, -1, 1), -1.0]
+        obs, r, term, trunc, info = env.step(a)
+        f = env.vec.sim.sensordata[0, task.pad_force_idx].reshape(2, 3)
+        max_contact = max(max_contact, float(np.linalg.norm(f, axis=1).min()))
+        assert not info["is_grasped"] and info["reward_grasp"] == 0.0
+    assert max_contact > 1.0, "the pads never pressed on the cube; the test did not test anything"

@@ -125,6 +125,9 @@ class PPORunner:
         if self.obs is None:
             self.env.set_curriculum_level(self.curriculum.sample_levels(self.num_envs, self.np_rng))
             obs, _ = self.env.reset(seed=cfg.seed + self.dist.rank * self.num_envs)
+            # Randomised initial episode lengths (as rsl_rl): envs finish at different steps, so
+            # every iteration sees finished episodes and the batch is not in lock-step.
+            self.env.elapsed[:] = self.np_rng.integers(0, self.env._max_episode_steps, size=self.num_envs)
             self.obs = self._flat(obs)
             self.phase_flags = np.zeros((self.num_envs, 2), dtype=bool)
         reduce = all_reduce_sum if self.dist.world_size > 1 else None
@@ -144,7 +147,7 @@ class PPORunner:
             self.ep_len += 1
             self.phase_flags[:, 0] |= info["is_grasped"]
             self.phase_flags[:, 1] |= info["is_lifted"]
-            r = torch.from_numpy(reward).to(self.device, torch.float32)
+            r = torch.from_numpy(reward * pcfg.reward_scale).to(self.device, torch.float32)
             done = term | trunc
             if trunc.any():  # time-out bootstrapping: the episode did not really end
                 final = self._flat(info["final_obs"])

@@ -55,6 +55,7 @@ class TrainPPOConfig:
     target_success: float | None = None
     num_threads: int | None = None
     progress_bar: bool = True
+    log_freq: int = 10  # iterations between log lines
 
     def validate(self) -> None:
         policy_path = parser.get_path_arg("policy")
@@ -192,6 +193,9 @@ def train(cfg: TrainPPOConfig) -> Path:
                 if bar is not None:
                     bar.update(1)
                     bar.set_postfix_str(format_stats(it))
+                if it.iteration % cfg.log_freq == 0 or "eval_success" in it.stats:
+                    extra = f" | eval {it.stats['eval_success']:.2f}" if "eval_success" in it.stats else ""
+                    log.info("%s%s", format_stats(it), extra)
             done_target = runner.reached_target_at is not None
             over_budget = (runner.wall_s - start_wall) >= budget_s
             if it.iteration % cfg.save_freq == 0 or done_target or over_budget or it.iteration == cfg.max_iterations:

@@ -26,6 +26,8 @@ from lerobot_grasp.envs.robot import PandaController, quat_canonical, yaw_quat
 from lerobot_grasp.envs.scene import FINGER_RANGE, HOME_QPOS, ObjectSpec, SceneSpec
 
 TASK_DESCRIPTION = "Grasp the red cube and lift it."
+#: A pad's contact force counts as squeezing when within 45 degrees of the closing direction.
+SQUEEZE_COS = 0.7
 
 # ----------------------------------------------------------------------------- configuration
 
@@ -353,13 +355,21 @@ class GraspCubeTask:
 
     # ------------------------------------------------------------------ reward and success
     def pad_forces(self) -> np.ndarray:
-        """(N, 2) contact force magnitude [N] of the left and right pad on the cube.
+        """(N, 2) squeezing force [N] of the left and right pad on the cube.
 
-        From MuJoCo ``contact`` sensors (net force of all pad-cube contacts), measured during the
-        last physics substep of the control step.
+        From MuJoCo ``contact`` sensors (net force of all pad-cube contacts, world frame, during
+        the last physics substep), projected on each finger's closing direction (the hand's y
+        axis): pads pressing down on the top of the cube, or brushing its side, do not count as
+        a grasp -- only the two pads squeezing it from opposite sides do (force within 45 degrees
+        of the closing direction).
         """
         f = self.sim.sensordata[:, self.pad_force_idx].reshape(-1, 2, 3)
-        return np.sqrt(np.einsum("npk,npk->np", f, f))
+        y_hand = self.ctl.tcp_mat()[:, :, 1]
+        along = np.einsum("npk,nk->np", f, y_hand) * np.array([-1.0, 1.0])
+        norm = np.sqrt(np.einsum("npk,npk->np", f, f))
+        # A squeeze is mostly along the closing axis (friction carrying the cube's weight is
+        # small next to it); a push on the top face is mostly vertical, however the pads slide.
+        return np.where(along >= SQUEEZE_COS * norm, along, 0.0)
 
     def evaluate(self) -> tuple[np.ndarray, dict[str, np.ndarray]]:
         """Reward and info arrays for the current state (advances the hold counter)."""

@@ -41,6 +41,9 @@ class GraspPPOConfig(PreTrainedConfig):
     desired_kl: float = 0.01
     max_grad_norm: float = 1.0
     use_clipped_value_loss: bool = True
+    #: Rewards are multiplied by this before GAE: keeps returns (and the value loss) O(10), so
+    #: the critic's gradients do not swamp the actor's under the shared gradient-norm clip.
+    reward_scale: float = 0.1
     # --- behaviour cloning (forward(), used by lerobot-train)
     bc_lr: float = 1e-3
     normalization_mapping: dict[str, NormalizationMode] = field(
@@ -72,6 +75,7 @@ class GraspPPOConfig(PreTrainedConfig):
             (self.num_steps_per_env >= 1, f"num_steps_per_env must be >= 1, got {self.num_steps_per_env}"),
             (self.desired_kl > 0, f"desired_kl must be > 0, got {self.desired_kl}"),
             (self.max_grad_norm > 0, f"max_grad_norm must be > 0, got {self.max_grad_norm}"),
+            (self.reward_scale > 0, f"reward_scale must be > 0, got {self.reward_scale}"),
         ]
         for ok, msg in checks:
             if not ok:
