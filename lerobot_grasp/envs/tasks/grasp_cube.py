@@ -89,8 +89,8 @@ class GraspRewardConfig:
     grasp_weight: float = 1.0
     grasp_force_scale: float = 10.0  # N; measured pad force / scale = the spec's gripper_force
     grasp_threshold: float = 0.1  # normalised force on *each* pad that counts as grasped
-    lift_weight: float = 10.0  # spec: 1.0 (its lift term then tops out at 0.3, no pull to lift)
-    lift_start: float = 0.04  # m above the table; the cube rests at 0.025
+    lift_weight: float = 20.0  # spec: 1.0 (its lift term then tops out at 0.3, no pull to lift)
+    lift_start: float = 0.005  # m above the cube's resting height (spec: object height 0.1)
     lift_max: float = 0.3  # m, clamp of the lift term
     hold_weight: float = 5.0
     hold_height: float = 0.2  # m above the table
@@ -385,7 +385,7 @@ class GraspCubeTask:
         grasp_force = self.pad_forces().min(axis=1) / r.grasp_force_scale
         grasp = r.grasp_weight * is_near * np.clip(grasp_force, 0.0, 1.0)
         is_grasped = grasp_force > r.grasp_threshold
-        lift = r.lift_weight * is_grasped * np.clip(height - r.lift_start, 0.0, r.lift_max)
+        lift = r.lift_weight * is_grasped * np.clip(height - self.cube_half - r.lift_start, 0.0, r.lift_max)
         is_held = is_grasped & (height > r.hold_height)
         hold = r.hold_weight * is_held
         reward = approach + grasp + lift + hold
