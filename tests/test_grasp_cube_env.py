@@ -209,7 +209,7 @@ def test_other_action_modes(mode, dim):
         obs, *_ = env.step(a)
     tcp1 = obs["environment_state"][:3] - obs["environment_state"][7:10]
     if mode == "ee_delta":
-        assert tcp0[2] - tcp1[2] > 0.12 and np.linalg.norm(tcp1[:2] - tcp0[:2]) < 0.02
+        assert tcp0[2] - tcp1[2] > 0.1 and np.linalg.norm(tcp1[:2] - tcp0[:2]) < 0.02
     else:
         assert obs["agent_pos"][0] > 0.3
 

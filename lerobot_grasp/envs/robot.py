@@ -38,8 +38,10 @@ from lerobot_grasp.envs.scene import (
 
 ACTION_MODES = ("joint_pos", "joint_vel", "ee_delta", "ee_delta_pos")
 NUM_ARM_JOINTS = 7
-#: Incremental modes keep the joint target within this distance of the measured joints [rad].
-MAX_TARGET_LEAD = 0.3
+#: Incremental modes keep the joint target within this distance of the measured joints [rad]:
+#: enough to cover the servo's tracking lag, small enough that a blocked arm (pushing into the
+#: table) does not wind up a target that later commands must first unwind.
+MAX_TARGET_LEAD = {"joint_vel": 0.3, "ee_delta": 0.1, "ee_delta_pos": 0.1}
 
 
 def action_dim(action_mode: str) -> int:
@@ -144,7 +146,10 @@ class PandaController:
         step = np.clip(desired - self.arm_target, -self.max_joint_step, self.max_joint_step)
         target = self.arm_target + step
         if self.action_mode != "joint_pos":  # no wind-up when the arm is blocked
-            target = np.clip(target, q - MAX_TARGET_LEAD, q + MAX_TARGET_LEAD)
+            # Shrink the lead as a whole (not per joint), so the commanded direction is kept.
+            lead = target - q
+            worst = np.abs(lead).max(axis=1, keepdims=True)
+            target = q + lead * np.minimum(1.0, MAX_TARGET_LEAD[self.action_mode] / np.maximum(worst, 1e-12))
         self.arm_target = np.clip(target, JOINT_LOWER, JOINT_UPPER)
         lo, hi = FINGER_RANGE
         self.gripper_target = lo + (action[:, -1] + 1.0) * 0.5 * (hi - lo)
