@@ -1,7 +1,7 @@
 # PPO on GraspCube: lerobot-grasp-train --config_path=configs/grasp_cube_ppo.yaml
 env:
   type: grasp_cube
-  action_mode: ee_delta_pos
+  action_mode: ee_delta_pos_yaw
 num_envs: 2048
 max_iterations: 5000
 seed: 1

@@ -13,7 +13,10 @@ Action modes (``action_mode``), all normalised to [-1, 1] with the gripper last:
   rotation (``max_ee_rot_step`` radians per step, world-frame axis-angle), solved by damped
   least-squares differential IK on the MuJoCo model.
 * ``ee_delta_pos`` (4-D): TCP displacement only; the hand keeps pointing down at its home yaw
-  (ManiSkill's ``pd_ee_delta_pos``; what the PPO presets learn fastest with).
+  (ManiSkill's ``pd_ee_delta_pos``).
+* ``ee_delta_pos_yaw`` (5-D): TCP displacement plus a yaw rate (``max_ee_rot_step`` rad per
+  step, hand yaw within +-``MAX_YAW`` of home), the hand pointing down: top-down grasping with
+  the fewest dimensions (what the PPO preset uses).
 
 In every mode the commanded joint targets move at most ``joint_speed_scale`` x the published
 joint velocity limits per second, so a jumpy policy cannot make the servo exceed them (and what
@@ -36,18 +39,20 @@ from lerobot_grasp.envs.scene import (
     JOINT_VEL_LIMIT,
 )
 
-ACTION_MODES = ("joint_pos", "joint_vel", "ee_delta", "ee_delta_pos")
+ACTION_MODES = ("joint_pos", "joint_vel", "ee_delta", "ee_delta_pos", "ee_delta_pos_yaw")
 NUM_ARM_JOINTS = 7
 #: Incremental modes keep the joint target within this distance of the measured joints [rad]:
 #: enough to cover the servo's tracking lag, small enough that a blocked arm (pushing into the
 #: table) does not wind up a target that later commands must first unwind.
-MAX_TARGET_LEAD = {"joint_vel": 0.3, "ee_delta": 0.1, "ee_delta_pos": 0.1}
+MAX_TARGET_LEAD = {"joint_vel": 0.3, "ee_delta": 0.1, "ee_delta_pos": 0.1, "ee_delta_pos_yaw": 0.1}
+#: Hand yaw range of ``ee_delta_pos_yaw`` around the home yaw [rad] (a cube is 90-degree symmetric).
+MAX_YAW = 1.6
 
 
 def action_dim(action_mode: str) -> int:
     if action_mode not in ACTION_MODES:
         raise ValueError(f"unknown action_mode {action_mode!r}; choose one of {ACTION_MODES}")
-    return {"ee_delta": 7, "ee_delta_pos": 4}.get(action_mode, 8)
+    return {"ee_delta": 7, "ee_delta_pos": 4, "ee_delta_pos_yaw": 5}.get(action_mode, 8)
 
 
 def robot_state_dim(action_mode: str) -> int:
@@ -105,6 +110,8 @@ class PandaController:
         self.gripper_target = np.full(n, FINGER_RANGE[1])
         #: TCP orientation at the home pose (held by ``ee_delta_pos``).
         self.home_rot = _home_tcp_rot(sim.model)
+        #: Commanded hand yaw of ``ee_delta_pos_yaw`` (relative to home).
+        self.yaw_target = np.zeros(n)
         #: Last (clipped) action, part of the observation.
         self.last_action = np.zeros((n, self.action_dim))
 
@@ -118,6 +125,7 @@ class PandaController:
         sim.qvel[np.ix_(ids, self.finger_dadr)] = 0.0
         self.arm_target[ids] = arm_qpos
         self.gripper_target[ids] = finger_opening
+        self.yaw_target[ids] = 0.0
         self.last_action[ids] = self._rest_action(arm_qpos, finger_opening)
         self._write_ctrl(ids)
 
@@ -139,6 +147,9 @@ class PandaController:
             desired = self.arm_target + action[:, :7] * JOINT_VEL_LIMIT * self.control_dt
         elif self.action_mode == "ee_delta_pos":
             desired = self.arm_target + self._diff_ik_pos(action[:, :3])
+        elif self.action_mode == "ee_delta_pos_yaw":
+            self.yaw_target = np.clip(self.yaw_target + action[:, 3] * self.max_ee_rot_step, -MAX_YAW, MAX_YAW)
+            desired = self.arm_target + self._diff_ik_pos(action[:, :3], self.yaw_target)
         else:
             # Integrate the Cartesian command on the commanded configuration (the servo lags the
             # target), with the Jacobian at the measured one; bounded wind-up below.
@@ -172,14 +183,15 @@ class PandaController:
         )
         return dls_step(jac, err, self.ik_damping)
 
-    def _diff_ik_pos(self, delta: np.ndarray) -> np.ndarray:
-        """Joint step for a TCP displacement, holding the home orientation."""
+    def _diff_ik_pos(self, delta: np.ndarray, yaw: np.ndarray | None = None) -> np.ndarray:
+        """Joint step for a TCP displacement, holding the home orientation (turned by ``yaw``)."""
         sim = self.sim
         tcp = sim.site_xpos[:, self.tcp_site]
         jacp, jacr = sim.batch.jac(np.full(sim.num_envs, self.hand_body), tcp)
         jac = np.concatenate([jacp[:, :, self.arm_dadr], jacr[:, :, self.arm_dadr]], axis=1)
         rot = self.tcp_mat()
-        rot_err = 0.5 * sum(np.cross(rot[:, :, i], self.home_rot[:, i]) for i in range(3))
+        want = np.broadcast_to(self.home_rot, rot.shape) if yaw is None else _rot_z(yaw) @ self.home_rot
+        rot_err = 0.5 * sum(np.cross(rot[:, :, i], want[:, :, i]) for i in range(3))
         err = np.concatenate([delta * self.max_ee_step, np.clip(rot_err, -self.max_ee_rot_step, self.max_ee_rot_step)], axis=1)
         return dls_step(jac, err, self.ik_damping)
 
@@ -198,6 +210,13 @@ class PandaController:
 
     def tcp_mat(self) -> np.ndarray:
         return self.sim.site_xmat[:, self.tcp_site].reshape(-1, 3, 3)
+
+
+def _rot_z(yaw: np.ndarray) -> np.ndarray:
+    c, s = np.cos(yaw), np.sin(yaw)
+    out = np.zeros((len(yaw), 3, 3))
+    out[:, 0, 0], out[:, 0, 1], out[:, 1, 0], out[:, 1, 1], out[:, 2, 2] = c, -s, s, c, 1.0
+    return out
 
 
 def _home_tcp_rot(model) -> np.ndarray:

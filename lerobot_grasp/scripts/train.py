@@ -36,7 +36,7 @@ log = logging.getLogger("lerobot_grasp.train")
 
 @dataclass
 class TrainPPOConfig:
-    env: EnvConfig = field(default_factory=lambda: GraspCubeEnv(action_mode="ee_delta_pos"))
+    env: EnvConfig = field(default_factory=lambda: GraspCubeEnv(action_mode="ee_delta_pos_yaw"))
     policy: GraspPPOConfig = field(default_factory=GraspPPOConfig)
     num_envs: int = 2048
     max_iterations: int = 5000
