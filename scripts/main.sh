@@ -1,18 +1,41 @@
 #!/usr/bin/env bash
-# The main job with embedded defaults: set up, then evaluate the scripted expert on GraspCube
-# (curriculum level 3) through lerobot-eval, with rendered videos, into outputs/main/.
+# The main job with embedded defaults (CPU only), into outputs/main/:
+#   1. the scripted expert on GraspCube level 3 through lerobot-eval, with rendered videos;
+#   2. PPO from scratch with configs/grasp_cube_ppo.yaml for MAIN_TRAIN_MINUTES (default 10);
+#   3. the trained policy evaluated per curriculum level with lerobot-grasp-eval (report + plot).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/bootstrap.sh
 export MUJOCO_GL="${MUJOCO_GL:-egl}"
 OUT=outputs/main
-rm -rf "$OUT/expert_eval"
+MINUTES="${MAIN_TRAIN_MINUTES:-10}"
+rm -rf "$OUT"
+mkdir -p "$OUT"
+
+echo "== 1/3 scripted expert through lerobot-eval (level 3, 20 episodes, videos)"
 .venv/bin/lerobot-eval --env.type=grasp_cube --env.curriculum_level=3 --policy.type=grasp_expert \
-  --eval.n_episodes=20 --eval.batch_size=10 --output_dir="$OUT/expert_eval"
-.venv/bin/python - "$OUT/expert_eval" <<'PY'
+  --eval.n_episodes=20 --eval.batch_size=10 --output_dir="$OUT/expert_eval" 2>&1 | tail -n 3
+
+echo "== 2/3 PPO from scratch, ${MINUTES} min on this machine's CPUs"
+.venv/bin/lerobot-grasp-train --config_path=configs/grasp_cube_ppo.yaml --num_envs=512 \
+  --max_minutes="$MINUTES" --output_dir="$OUT/ppo"
+
+echo "== 3/3 evaluation of the trained policy per curriculum level"
+.venv/bin/lerobot-grasp-eval --policy.path="$OUT/ppo/checkpoints/last/pretrained_model" \
+  --env.type=grasp_cube --env.action_mode=ee_delta_pos_yaw --suite=levels --n_episodes=50 \
+  --output_dir="$OUT/ppo_eval" > /dev/null
+
+.venv/bin/python - "$OUT" <<'PY'
 import json, sys, pathlib
 out = pathlib.Path(sys.argv[1])
-info = json.loads((out / "eval_info.json").read_text())["overall"]
-print(f"\nscripted expert, GraspCube level 3: {info['pc_success']:.0f}% success over {info['n_episodes']} episodes")
-print(f"videos: {out / 'videos'}")
+expert = json.loads((out / "expert_eval" / "eval_info.json").read_text())["overall"]
+print(f"\nscripted expert, level 3: {expert['pc_success']:.0f}% success over {expert['n_episodes']} episodes;"
+      f" videos in {out / 'expert_eval' / 'videos'}")
+summary = json.loads((out / "ppo" / "train_summary.json").read_text())
+print(f"PPO: {summary['iterations']} iterations, {summary['env_steps'] / 1e6:.1f}M env steps, "
+      f"curriculum level {summary['final_curriculum_level']}; learning curve {out / 'ppo' / 'learning_curve.png'}")
+for row in json.loads((out / "ppo_eval" / "eval_info.json").read_text())["suites"]["levels"]:
+    print(f"  {row['condition']}: success {row['success_rate'] * 100:.0f}%  grasp {row['grasp_rate'] * 100:.0f}%"
+          f"  lift {row['lift_rate'] * 100:.0f}%")
+print(f"report: {out / 'ppo_eval' / 'report.md'}")
 PY

@@ -59,7 +59,7 @@ class PPO:
 
     def update(self, storage: RolloutStorage, generator: torch.Generator) -> dict[str, float]:
         cfg = self.cfg
-        stats = {"value_loss": 0.0, "surrogate_loss": 0.0, "entropy": 0.0, "kl": 0.0}
+        stats = {"value_loss": 0.0, "surrogate_loss": 0.0, "entropy": 0.0, "kl": 0.0, "bounds_loss": 0.0}
         n_updates = 0
         for _ in range(cfg.num_learning_epochs):
             for mb in storage.minibatches(cfg.num_mini_batches, generator):
@@ -85,7 +85,11 @@ class PPO:
                 adv = (adv - adv.mean()) / (adv.std() + 1e-8)
                 pg_loss = surrogate_loss(log_prob, mb["log_probs"], adv, cfg.clip_param)
                 v_loss = value_loss(value, mb["values"], mb["returns"], cfg.clip_param, cfg.use_clipped_value_loss)
-                loss = pg_loss + cfg.value_loss_coef * v_loss - cfg.entropy_coef * entropy
+                # Keep the action mean inside the action box: the env clips to [-1, 1], so a mean
+                # that drifts beyond it (e.g. pushing down into the table, which costs nothing)
+                # stops exploring the other direction (rl_games' bounds loss).
+                bounds = torch.relu(pi.mean.abs() - 1.0).pow(2).sum(-1).mean()
+                loss = pg_loss + cfg.value_loss_coef * v_loss - cfg.entropy_coef * entropy + cfg.bounds_loss_coef * bounds
                 if not torch.isfinite(loss):
                     raise TrainingDiverged(
                         f"PPO loss is not finite (surrogate {pg_loss.item()}, value {v_loss.item()}, "
@@ -105,6 +109,7 @@ class PPO:
                 stats["surrogate_loss"] += pg_loss.item()
                 stats["entropy"] += entropy.item()
                 stats["kl"] += kl.item()
+                stats["bounds_loss"] += bounds.item()
                 n_updates += 1
         self.check_finite()
         stats = {k: v / n_updates for k, v in stats.items()}

@@ -44,6 +44,8 @@ class GraspPPOConfig(PreTrainedConfig):
     #: Rewards are multiplied by this before GAE: keeps returns (and the value loss) O(10), so
     #: the critic's gradients do not swamp the actor's under the shared gradient-norm clip.
     reward_scale: float = 0.1
+    #: Penalty on the action mean leaving [-1, 1] (the env clips there), as rl_games' bounds loss.
+    bounds_loss_coef: float = 1.0
     # --- behaviour cloning (forward(), used by lerobot-train)
     bc_lr: float = 1e-3
     normalization_mapping: dict[str, NormalizationMode] = field(
