@@ -45,6 +45,9 @@ NUM_ARM_JOINTS = 7
 #: enough to cover the servo's tracking lag, small enough that a blocked arm (pushing into the
 #: table) does not wind up a target that later commands must first unwind.
 MAX_TARGET_LEAD = {"joint_vel": 0.3, "ee_delta": 0.1, "ee_delta_pos": 0.1, "ee_delta_pos_yaw": 0.1}
+#: Box the Cartesian modes keep the commanded TCP in (robot base frame, metres); its floor
+#: keeps the fingertips 1 mm above the table.
+TCP_WORKSPACE = (np.array([0.15, -0.45, 0.013]), np.array([0.85, 0.45, 0.6]))
 #: Hand yaw range of ``ee_delta_pos_yaw`` around the home yaw [rad] (a cube is 90-degree symmetric).
 MAX_YAW = 1.6
 
@@ -190,9 +193,12 @@ class PandaController:
         jacp, jacr = sim.batch.jac(np.full(sim.num_envs, self.hand_body), tcp)
         jac = np.concatenate([jacp[:, :, self.arm_dadr], jacr[:, :, self.arm_dadr]], axis=1)
         rot = self.tcp_mat()
-        want = np.broadcast_to(self.home_rot, rot.shape) if yaw is None else _rot_z(yaw) @ self.home_rot
+        want = np.broadcast_to(self.home_rot, rot.shape) if yaw is None else rot_z(yaw) @ self.home_rot
         rot_err = 0.5 * sum(np.cross(rot[:, :, i], want[:, :, i]) for i in range(3))
-        err = np.concatenate([delta * self.max_ee_step, np.clip(rot_err, -self.max_ee_rot_step, self.max_ee_rot_step)], axis=1)
+        # Workspace limits on the commanded TCP (as a real arm's Cartesian controller has): the
+        # hand cannot be driven into the table, so "down" never winds up a target below it.
+        step = np.clip(tcp + delta * self.max_ee_step, TCP_WORKSPACE[0], TCP_WORKSPACE[1]) - tcp
+        err = np.concatenate([step, np.clip(rot_err, -self.max_ee_rot_step, self.max_ee_rot_step)], axis=1)
         return dls_step(jac, err, self.ik_damping)
 
     # ------------------------------------------------------------------ observation
@@ -212,7 +218,7 @@ class PandaController:
         return self.sim.site_xmat[:, self.tcp_site].reshape(-1, 3, 3)
 
 
-def _rot_z(yaw: np.ndarray) -> np.ndarray:
+def rot_z(yaw: np.ndarray) -> np.ndarray:
     c, s = np.cos(yaw), np.sin(yaw)
     out = np.zeros((len(yaw), 3, 3))
     out[:, 0, 0], out[:, 0, 1], out[:, 1, 0], out[:, 1, 1], out[:, 2, 2] = c, -s, s, c, 1.0

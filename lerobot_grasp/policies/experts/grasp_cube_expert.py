@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from lerobot_grasp.envs.robot import normalize_joint_pos
+from lerobot_grasp.envs.robot import normalize_joint_pos, rot_z
 from lerobot_grasp.envs.scene import HOME_QPOS
 from lerobot_grasp.policies.experts.ik import BatchedIK, orientation_error
 
@@ -47,13 +47,6 @@ def cube_yaw(quat: np.ndarray) -> np.ndarray:
 def grasp_yaw(yaw: np.ndarray) -> np.ndarray:
     """A cube is 90-degree symmetric: the equivalent yaw in [-pi/4, pi/4)."""
     return (yaw + np.pi / 4) % (np.pi / 2) - np.pi / 4
-
-
-def rot_z(yaw: np.ndarray) -> np.ndarray:
-    c, s = np.cos(yaw), np.sin(yaw)
-    out = np.zeros((len(yaw), 3, 3))
-    out[:, 0, 0], out[:, 0, 1], out[:, 1, 0], out[:, 1, 1], out[:, 2, 2] = c, -s, s, c, 1.0
-    return out
 
 
 class GraspCubeExpert:

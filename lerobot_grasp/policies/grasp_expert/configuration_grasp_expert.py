@@ -6,12 +6,14 @@ from dataclasses import dataclass, field
 
 from lerobot.configs import NormalizationMode, PreTrainedConfig
 from lerobot.optim import AdamWConfig
+
+from lerobot_grasp.policies.common import SingleStepPolicyConfig, identity_normalization
 from lerobot.utils.constants import OBS_ENV_STATE, OBS_STATE
 
 
 @PreTrainedConfig.register_subclass("grasp_expert")
 @dataclass
-class GraspExpertConfig(PreTrainedConfig):
+class GraspExpertConfig(SingleStepPolicyConfig, PreTrainedConfig):
     """Waypoints and tolerances of the scripted expert (see ``GraspExpertParams``)."""
 
     pregrasp_height: float = 0.10
@@ -23,14 +25,7 @@ class GraspExpertConfig(PreTrainedConfig):
     close_steps: int = 8
     settle_steps: int = 10
     regrasp_height: float = 0.035
-    normalization_mapping: dict[str, NormalizationMode] = field(
-        default_factory=lambda: {
-            "VISUAL": NormalizationMode.IDENTITY,
-            "STATE": NormalizationMode.IDENTITY,
-            "ENV": NormalizationMode.IDENTITY,
-            "ACTION": NormalizationMode.IDENTITY,
-        }
-    )
+    normalization_mapping: dict[str, NormalizationMode] = field(default_factory=identity_normalization)
     push_to_hub: bool = False
 
     def get_optimizer_preset(self) -> AdamWConfig:
@@ -52,15 +47,3 @@ class GraspExpertConfig(PreTrainedConfig):
                 f"grasp_expert emits 8-D joint_pos actions; the env's action feature is {shape} "
                 "(use --env.action_mode=joint_pos)"
             )
-
-    @property
-    def observation_delta_indices(self):
-        return None
-
-    @property
-    def action_delta_indices(self):
-        return None
-
-    @property
-    def reward_delta_indices(self):
-        return None

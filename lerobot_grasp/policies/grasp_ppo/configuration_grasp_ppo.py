@@ -9,6 +9,8 @@ from dataclasses import dataclass, field
 
 from lerobot.configs import NormalizationMode, PreTrainedConfig
 from lerobot.optim import AdamWConfig
+
+from lerobot_grasp.policies.common import SingleStepPolicyConfig, identity_normalization
 from lerobot.utils.constants import OBS_ENV_STATE, OBS_STATE
 
 ACTIVATIONS = ("elu", "relu", "tanh", "silu")
@@ -16,7 +18,7 @@ ACTIVATIONS = ("elu", "relu", "tanh", "silu")
 
 @PreTrainedConfig.register_subclass("grasp_ppo")
 @dataclass
-class GraspPPOConfig(PreTrainedConfig):
+class GraspPPOConfig(SingleStepPolicyConfig, PreTrainedConfig):
     # --- networks
     actor_hidden_dims: list[int] = field(default_factory=lambda: [256, 128, 64])
     critic_hidden_dims: list[int] = field(default_factory=lambda: [256, 128, 64])
@@ -48,14 +50,7 @@ class GraspPPOConfig(PreTrainedConfig):
     bounds_loss_coef: float = 1.0
     # --- behaviour cloning (forward(), used by lerobot-train)
     bc_lr: float = 1e-3
-    normalization_mapping: dict[str, NormalizationMode] = field(
-        default_factory=lambda: {
-            "VISUAL": NormalizationMode.IDENTITY,
-            "STATE": NormalizationMode.IDENTITY,
-            "ENV": NormalizationMode.IDENTITY,
-            "ACTION": NormalizationMode.IDENTITY,
-        }
-    )
+    normalization_mapping: dict[str, NormalizationMode] = field(default_factory=identity_normalization)
     push_to_hub: bool = False
 
     def __post_init__(self) -> None:
@@ -99,15 +94,3 @@ class GraspPPOConfig(PreTrainedConfig):
     def observation_keys(self) -> list[str]:
         """Vector observations the actor reads, concatenated in this order."""
         return [k for k in (OBS_STATE, OBS_ENV_STATE) if k in self.input_features]
-
-    @property
-    def observation_delta_indices(self):
-        return None
-
-    @property
-    def action_delta_indices(self):
-        return None
-
-    @property
-    def reward_delta_indices(self):
-        return None
