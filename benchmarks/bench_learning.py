@@ -22,6 +22,7 @@ def main() -> None:
     p.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3])
     p.add_argument("--max-minutes", type=float, default=15.0)
     p.add_argument("--device", default="cpu")
+    p.add_argument("--config", default="configs/grasp_cube_ppo_cpu.yaml")
     p.add_argument("--out", type=Path, default=Path("outputs/bench_learning"))
     p.add_argument("--json", type=Path, default=None)
     p.add_argument("extra", nargs="*", help="extra lerobot-grasp-train flags")
@@ -29,7 +30,7 @@ def main() -> None:
     rows = []
     for seed in args.seeds:
         out = args.out / f"seed{seed}"
-        cmd = [sys.executable, "-m", "lerobot_grasp.scripts.train", "--config_path=configs/grasp_cube_ppo.yaml",
+        cmd = [sys.executable, "-m", "lerobot_grasp.scripts.train", f"--config_path={args.config}",
                f"--seed={seed}", f"--max_minutes={args.max_minutes}", "--target_success=0.95", "--eval_freq=5",
                f"--policy.device={args.device}", "--progress_bar=false", f"--output_dir={out}", *args.extra]
         subprocess.run(cmd, check=True)

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The main job with embedded defaults (CPU only), into outputs/main/:
 #   1. the scripted expert on GraspCube level 3 through lerobot-eval, with rendered videos;
-#   2. PPO from scratch with configs/grasp_cube_ppo.yaml for MAIN_TRAIN_MINUTES (default 10);
+#   2. PPO from scratch with configs/grasp_cube_ppo_cpu.yaml (512 envs) for MAIN_TRAIN_MINUTES (default 10);
 #   3. the trained policy evaluated per curriculum level with lerobot-grasp-eval (report + plot).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -17,7 +17,7 @@ echo "== 1/3 scripted expert through lerobot-eval (level 3, 20 episodes, videos)
   --eval.n_episodes=20 --eval.batch_size=10 --output_dir="$OUT/expert_eval" 2>&1 | tail -n 3
 
 echo "== 2/3 PPO from scratch, ${MINUTES} min on this machine's CPUs"
-.venv/bin/lerobot-grasp-train --config_path=configs/grasp_cube_ppo.yaml --num_envs=512 \
+.venv/bin/lerobot-grasp-train --config_path=configs/grasp_cube_ppo_cpu.yaml \
   --max_minutes="$MINUTES" --output_dir="$OUT/ppo"
 
 echo "== 3/3 evaluation of the trained policy per curriculum level"

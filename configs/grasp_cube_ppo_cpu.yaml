@@ -1,0 +1,20 @@
+# PPO on GraspCube for a CPU-only machine (2 cores: 512 envs beat 2048 in wall-clock)
+# lerobot-grasp-train --config_path=configs/grasp_cube_ppo_cpu.yaml
+env:
+  type: grasp_cube
+  action_mode: ee_delta_pos_yaw
+num_envs: 512
+max_iterations: 5000
+seed: 1
+curriculum:
+  success_threshold: 0.7
+policy:
+  num_learning_epochs: 5
+  num_mini_batches: 4
+  learning_rate: 0.0003
+  gamma: 0.99
+  lam: 0.95
+  clip_param: 0.2
+  value_loss_coef: 1.0
+  entropy_coef: 0.01
+  num_steps_per_env: 24
