@@ -177,8 +177,8 @@ def _plot(results: dict, path: Path) -> None:
     x = np.arange(len(rows))
     for i, m in enumerate(METRICS):
         rates = np.array([r[f"{m}_rate"] for r in rows])
-        lo = rates - np.array([r[f"{m}_ci95"][0] for r in rows])
-        hi = np.array([r[f"{m}_ci95"][1] for r in rows]) - rates
+        lo = np.maximum(0.0, rates - np.array([r[f"{m}_ci95"][0] for r in rows]))
+        hi = np.maximum(0.0, np.array([r[f"{m}_ci95"][1] for r in rows]) - rates)
         ax.bar(x + (i - 1.5) * width, rates, width, yerr=[lo, hi], capsize=2, label=m)
     ax.set_xticks(x, [r["condition"] for r in rows], rotation=30, ha="right", fontsize=8)
     ax.set_ylim(0, 1.05)
