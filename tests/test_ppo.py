@@ -17,6 +17,7 @@ from lerobot_grasp.rl.ppo import PPO, TrainingDiverged, gaussian_kl, surrogate_l
 from lerobot_grasp.rl.storage import RolloutStorage, compute_gae
 
 BIN = Path(sys.executable).parent
+ROOT = Path(__file__).resolve().parents[1]
 TINY = [
     "--num_envs=32", "--policy.num_steps_per_env=8", "--policy.num_mini_batches=2", "--policy.num_learning_epochs=2",
     "--policy.actor_hidden_dims=[32,32]", "--policy.critic_hidden_dims=[32,32]", "--eval_freq=0",
@@ -103,19 +104,18 @@ def test_bad_config_values_rejected(tmp_path, flag, message):
 
 
 def test_smoke_learning_return_rises(tmp_path):
-    """A tiny config learns to approach the cube within a minute on 2 cores."""
+    """A tiny config of the real preset raises the reward it collects within a minute on 2 cores."""
     out = tmp_path / "smoke"
     proc = run_cli(
-        "--num_envs=64", "--policy.num_steps_per_env=16", "--policy.num_mini_batches=4", "--max_iterations=25",
+        f"--config_path={ROOT / 'configs' / 'grasp_cube_ppo_cpu.yaml'}", "--num_envs=128", "--max_iterations=20",
         "--policy.actor_hidden_dims=[64,64]", "--policy.critic_hidden_dims=[64,64]", "--eval_freq=0",
-        "--progress_bar=false", "--env.type=grasp_cube", "--env.action_mode=ee_delta_pos", "--env.episode_length=50",
-        "--policy.learning_rate=0.001", f"--output_dir={out}", timeout=300,
+        "--progress_bar=false", f"--output_dir={out}", timeout=300,
     )
     assert proc.returncode == 0, proc.stderr[-3000:]
     hist = json.loads((out / "checkpoints" / "last" / "training_state" / "trainer_state.json").read_text())["history"]
-    returns = [h["mean_return"] for h in hist if h["episodes"] > 0]
-    assert len(returns) >= 8
-    assert np.mean(returns[-3:]) > np.mean(returns[:3]) * 1.3, returns
+    reward = [h["mean_step_reward"] for h in hist]  # env reward per step, before any scaling
+    assert len(reward) == 20
+    assert np.mean(reward[-3:]) > np.mean(reward[:3]) * 1.3, reward
     assert (out / "learning_curve.png").stat().st_size > 10_000
     assert list((out / "tensorboard").iterdir())
 

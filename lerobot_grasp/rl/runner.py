@@ -131,6 +131,7 @@ class PPORunner:
             self.obs = self._flat(obs)
             self.phase_flags = np.zeros((self.num_envs, 2), dtype=bool)
         reduce = all_reduce_sum if self.dist.world_size > 1 else None
+        step_reward_sum = 0.0
         for _ in range(pcfg.num_steps_per_env):
             obs = self.obs
             if pcfg.obs_normalization:
@@ -144,6 +145,7 @@ class PPORunner:
             next_obs, reward, term, trunc, info = self.env.step(actions.clamp(-1.0, 1.0).cpu().numpy())
             reward = np.asarray(reward, dtype=np.float64)
             self.ep_return += reward
+            step_reward_sum += float(reward.sum())
             self.ep_len += 1
             self.phase_flags[:, 0] |= info["is_grasped"]
             self.phase_flags[:, 1] |= info["is_lifted"]
@@ -167,10 +169,12 @@ class PPORunner:
                 self.ep_len[done] = 0
                 self.phase_flags[done] = False
             self.obs = self._flat(next_obs)
+        finished_out = {k: (np.concatenate(v) if v else np.zeros(0)) for k, v in finished.items()}
+        finished_out["step_reward"] = step_reward_sum / (pcfg.num_steps_per_env * self.num_envs)
         last_value = model.value(model.normalize(self.obs))
         self.storage.finish(last_value, pcfg.gamma, pcfg.lam)
         self.env_steps += pcfg.num_steps_per_env * self.num_envs * self.dist.world_size
-        return {k: (np.concatenate(v) if v else np.zeros(0)) for k, v in finished.items()}
+        return finished_out
 
     # ------------------------------------------------------------------ one iteration
     def iterate(self) -> IterationLog:
@@ -200,6 +204,7 @@ class PPORunner:
             mean_return=float(fin["return"].mean()) if len(fin["return"]) else float("nan"),
             success_rate=float(fin["success"].mean()) if len(fin["success"]) else float("nan"),
             success_rate_at_level=rate_at_level, promoted=bool(promoted),
+            mean_step_reward=fin["step_reward"],
         )
         for lv in range(len(self.env.cfg.levels)):
             sel = fin["level"] == lv
