@@ -245,13 +245,12 @@ class ManipulationVectorEnv(VectorEnv):
         done = terminated | truncated
         if self.autoreset and done.any():
             ids = np.flatnonzero(done)
-            info["final_obs"] = _select(obs, done)
+            info["final_obs"] = _copy_obs(obs)
             info["_final_obs"] = done.copy()
             info["final_info"] = {**{k: v.copy() for k, v in info.items()}, **{f"_{k}": done.copy() for k in info}}
             info["_final_info"] = done.copy()
             self._reset_ids(ids)
-            fresh = self._observe()
-            obs = fresh
+            obs = self._observe()
         elif done.any():
             self._needs_reset = bool(done.all()) if self.num_envs > 1 else True
         return obs, reward, terminated, truncated, info
@@ -286,12 +285,6 @@ class ManipulationVectorEnv(VectorEnv):
         self.closed = True
 
 
-def _select(obs: dict, mask: np.ndarray) -> dict:
-    """A copy of the batched observation (rows where ``mask`` is false are not meaningful)."""
-    out = {}
-    for k, v in obs.items():
-        if isinstance(v, dict):
-            out[k] = _select(v, mask)
-        else:
-            out[k] = v.copy()
-    return out
+def _copy_obs(obs: dict) -> dict:
+    """A deep copy of a (nested) observation dict of arrays."""
+    return {k: _copy_obs(v) if isinstance(v, dict) else v.copy() for k, v in obs.items()}
