@@ -194,7 +194,7 @@ class PandaController:
         jac = np.concatenate([jacp[:, :, self.arm_dadr], jacr[:, :, self.arm_dadr]], axis=1)
         rot = self.tcp_mat()
         want = np.broadcast_to(self.home_rot, rot.shape) if yaw is None else rot_z(yaw) @ self.home_rot
-        rot_err = 0.5 * sum(np.cross(rot[:, :, i], want[:, :, i]) for i in range(3))
+        rot_err = orientation_error(rot, want)
         # Workspace limits on the commanded TCP (as a real arm's Cartesian controller has): the
         # hand cannot be driven into the table, so "down" never winds up a target below it.
         step = np.clip(tcp + delta * self.max_ee_step, TCP_WORKSPACE[0], TCP_WORKSPACE[1]) - tcp
@@ -216,6 +216,11 @@ class PandaController:
 
     def tcp_mat(self) -> np.ndarray:
         return self.sim.site_xmat[:, self.tcp_site].reshape(-1, 3, 3)
+
+
+def orientation_error(r_cur: np.ndarray, r_des: np.ndarray) -> np.ndarray:
+    """(N, 3) rotation vector (world frame) that takes ``r_cur`` towards ``r_des``, small-angle."""
+    return 0.5 * sum(np.cross(r_cur[:, :, i], r_des[:, :, i]) for i in range(3))
 
 
 def rot_z(yaw: np.ndarray) -> np.ndarray:

@@ -72,8 +72,7 @@ class TrainPPOConfig:
             (self.save_freq >= 1, f"save_freq must be >= 1, got {self.save_freq}"),
             (self.eval_freq >= 0, f"eval_freq must be >= 0, got {self.eval_freq}"),
             (self.target_success is None or 0 < self.target_success <= 1, "target_success must be in (0, 1]"),
-            ((self.num_envs * self.policy.num_steps_per_env) % self.policy.num_mini_batches == 0
-             or self.num_envs * self.policy.num_steps_per_env >= self.policy.num_mini_batches,
+            (self.num_envs * self.policy.num_steps_per_env >= self.policy.num_mini_batches,
              "num_envs * policy.num_steps_per_env must be >= policy.num_mini_batches"),
         ]
         for ok, msg in checks:

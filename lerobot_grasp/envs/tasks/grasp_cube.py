@@ -185,6 +185,11 @@ class GraspCubeTask:
         cfg.validate()
         self.cfg = cfg
         self.dr = cfg.custom_randomization or RANDOMIZATION_PRESETS[cfg.randomization]
+        #: Curriculum parameters as arrays indexed by level (vectorised resets).
+        self.level_table = {
+            k: np.array([getattr(lv, k) for lv in cfg.levels])
+            for k in ("pos_range", "rot_range", "num_distractors", "pos_range_min")
+        }
         half = cfg.cube_size / 2
         objects = [
             ObjectSpec(
@@ -267,9 +272,9 @@ class GraspCubeTask:
         """Sample the episode of envs ``ids`` (robot, cube, distractors, randomisation)."""
         cfg, sim = self.cfg, self.sim
         n = len(ids)
-        pos_range = np.array([cfg.levels[lv].pos_range for lv in range(len(cfg.levels))])[levels]
-        rot_range = np.array([cfg.levels[lv].rot_range for lv in range(len(cfg.levels))])[levels]
-        n_distr = np.array([cfg.levels[lv].num_distractors for lv in range(len(cfg.levels))])[levels]
+        pos_range = self.level_table["pos_range"][levels]
+        rot_range = self.level_table["rot_range"][levels]
+        n_distr = self.level_table["num_distractors"][levels]
 
         # Cube parameters.
         if self.randomize:
@@ -294,7 +299,7 @@ class GraspCubeTask:
         # Cube pose.
         u = rng.uniform(keys, episodes, stream=2, num=5)
         offset = (2 * u[:, :2] - 1) * pos_range[:, None]
-        pos_min = np.array([cfg.levels[lv].pos_range_min for lv in range(len(cfg.levels))])[levels]
+        pos_min = self.level_table["pos_range_min"][levels]
         if np.any(pos_min > 0):  # push one axis (chosen at random) outside the inner square
             axis = (u[:, 3] < 0.5).astype(np.int64)
             sign = np.where(u[:, 4] < 0.5, -1.0, 1.0)

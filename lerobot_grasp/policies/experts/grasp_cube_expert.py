@@ -13,9 +13,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from lerobot_grasp.envs.robot import normalize_joint_pos, rot_z
+from lerobot_grasp.envs.robot import normalize_joint_pos, orientation_error, rot_z
 from lerobot_grasp.envs.scene import HOME_QPOS
-from lerobot_grasp.policies.experts.ik import BatchedIK, orientation_error
+from lerobot_grasp.policies.experts.ik import BatchedIK
 
 APPROACH, DESCEND, CLOSE, LIFT = 0, 1, 2, 3
 

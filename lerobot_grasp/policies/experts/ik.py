@@ -11,12 +11,8 @@ import mujoco
 import numpy as np
 from mujoco.batch import Batch
 
+from lerobot_grasp.envs.robot import orientation_error
 from lerobot_grasp.envs.scene import HOME_QPOS, JOINT_LOWER, JOINT_NAMES, JOINT_UPPER, ObjectSpec, SceneSpec, build_model
-
-
-def orientation_error(r_cur: np.ndarray, r_des: np.ndarray) -> np.ndarray:
-    """(N, 3) rotation vector (world frame) that takes ``r_cur`` towards ``r_des``, small-angle."""
-    return 0.5 * sum(np.cross(r_cur[:, :, i], r_des[:, :, i]) for i in range(3))
 
 
 class BatchedIK:
