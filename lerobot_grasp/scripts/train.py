@@ -13,6 +13,7 @@ import datetime as dt
 import json
 import logging
 import math
+import statistics
 import sys
 import time
 from dataclasses import dataclass, field
@@ -215,10 +216,17 @@ def train(cfg: TrainPPOConfig) -> Path:
     if main:
         summary = {"stop_reason": stop_reason, "iterations": runner.iteration, "env_steps": runner.env_steps,
                    "train_wall_s": runner.wall_s, "final_curriculum_level": runner.curriculum.level,
-                   "best_eval_success": runner.best_eval, "reached_target_at": runner.reached_target_at}
+                   "best_eval_success": runner.best_eval, "reached_target_at": runner.reached_target_at,
+                   "median_rollout_s": _median(runner.history, "rollout_s"),
+                   "median_update_s": _median(runner.history, "update_s")}
         (out / "train_summary.json").write_text(json.dumps(summary, indent=1))
         log.info("training stopped (%s): %s", stop_reason, summary)
     return out / "checkpoints" / "last"
+
+
+def _median(history: list[dict], key: str) -> float | None:
+    vals = [r[key] for r in history if key in r]
+    return statistics.median(vals) if vals else None
 
 
 def resume_config(cfg: TrainPPOConfig, argv: list[str]) -> TrainPPOConfig:
