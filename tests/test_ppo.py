@@ -168,6 +168,15 @@ def test_two_process_distributed_run(tmp_path):
     # Both ranks' env batches were stepped: env steps count the two batches.
     assert state["env_steps"] == 3 * 8 * 32 * 2
     assert (out / "checkpoints" / "last" / "training_state" / "rank1_state.safetensors").exists()
+    # Resumable with a different number of ranks: weights, optimiser and curriculum carry over.
+    proc = subprocess.run([str(BIN / "lerobot-grasp-train"), f"--output_dir={out}", "--resume=true",
+                           "--max_iterations=4"], capture_output=True, text=True, timeout=600,
+                          env=dict(os.environ, MUJOCO_GL="egl"))
+    assert proc.returncode == 0, proc.stderr[-4000:]
+    assert "written by 2 rank(s), this run has 1" in proc.stderr
+    state = json.loads((out / "checkpoints" / "last" / "training_state" / "trainer_state.json").read_text())
+    assert state["world_size"] == 1 and state["iteration"] == 4
+    assert state["env_steps"] == 3 * 8 * 32 * 2 + 8 * 32
 
 
 def test_shipped_policy_still_grasps(tmp_path):

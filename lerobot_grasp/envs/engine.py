@@ -21,7 +21,8 @@ __all__ = ["BatchedSim", "SimulationError", "default_num_threads"]
 
 
 def default_num_threads(num_envs: int) -> int:
-    """Threads for ``num_envs`` simulations: all usable cores, never more threads than envs."""
+    """Threads for ``num_envs`` simulations: the usable cores (split between the torchrun ranks of
+    this host), never more threads than envs; ``LEROBOT_GRASP_THREADS`` overrides."""
     try:
         cores = len(os.sched_getaffinity(0))
     except AttributeError:  # pragma: no cover - non-Linux
@@ -29,6 +30,8 @@ def default_num_threads(num_envs: int) -> int:
     env_override = os.environ.get("LEROBOT_GRASP_THREADS")
     if env_override:
         cores = max(1, int(env_override))
+    else:  # under torchrun the ranks of one host share its cores
+        cores = max(1, cores // int(os.environ.get("LOCAL_WORLD_SIZE", "1")))
     return max(1, min(cores, num_envs))
 
 

@@ -7,7 +7,8 @@ Checkpoints follow lerobot-train's layout::
     output_dir/checkpoints/<iteration:06d>/training_state/     optimizer, RNGs, curriculum, env state
     output_dir/checkpoints/last -> <iteration:06d>
 
-Each checkpoint is written to a temporary folder and renamed into place, and ``last`` is swapped
+Rank 0 writes every file (the other ranks send it their env state, so no shared disk is
+needed). Each checkpoint is written to a temporary folder and renamed into place, and ``last`` is swapped
 atomically, so an interrupted run always leaves a complete checkpoint.  ``--resume=true``
 restores everything a future step depends on (weights, optimiser, learning rate, observation
 statistics, curriculum, env physics state, RNGs), so a resumed run continues bit-for-bit like an
@@ -28,7 +29,7 @@ from pathlib import Path
 import numpy as np
 import torch
 import torch.distributed as dist
-from safetensors.numpy import load_file as load_np, save_file as save_np
+from safetensors.numpy import load_file as load_np, save as save_np_bytes
 from safetensors.torch import load_file as load_pt, save_file as save_pt
 
 from lerobot_grasp.envs.curriculum import SuccessCurriculum
@@ -250,7 +251,7 @@ class PPORunner:
         ckpts = Path(output_dir) / "checkpoints"
         name = f"{self.iteration:06d}"
         final = ckpts / name
-        tmp = ckpts / f".tmp_{name}"  # shared by all ranks; renamed into place when complete
+        tmp = ckpts / f".tmp_{name}"  # renamed into place when complete
         if self.dist.is_main:
             if tmp.exists():
                 shutil.rmtree(tmp)
@@ -259,11 +260,7 @@ class PPORunner:
             for proc in processors:
                 proc.save_pretrained(pm)
             (pm / "train_config.json").write_text(train_config_json)
-        if dist.is_initialized():
-            dist.barrier()
         self._save_training_state(tmp / "training_state")
-        if dist.is_initialized():
-            dist.barrier()
         if self.dist.is_main:
             if final.exists():
                 shutil.rmtree(final)
@@ -278,24 +275,35 @@ class PPORunner:
         return final
 
     def _save_training_state(self, d: Path) -> None:
+        """Rank 0 writes everything; the other ranks send it their env state (no shared disk needed)."""
+        env_state = self._rank_state()
+        if self.dist.world_size > 1:
+            gathered: list | None = [None] * self.dist.world_size if self.dist.is_main else None
+            dist.gather_object(save_np_bytes(env_state), gathered, dst=0)
+        else:
+            gathered = [save_np_bytes(env_state)]
+        if not self.dist.is_main:
+            return
         d.mkdir(parents=True, exist_ok=True)
-        r = self.dist.rank
-        if self.dist.is_main:
-            opt = self.ppo.optimizer.state_dict()
-            tensors = {}
-            for pid, st in opt["state"].items():
-                for k, v in st.items():
-                    tensors[f"{pid}.{k}"] = v if torch.is_tensor(v) else torch.tensor(v)
-            save_pt(tensors, str(d / "optimizer_state.safetensors"))
-            meta = {
-                "iteration": self.iteration, "env_steps": self.env_steps, "wall_s": self.wall_s,
-                "learning_rate": self.ppo.learning_rate, "curriculum": self.curriculum.state_dict(),
-                "param_groups": opt["param_groups"], "world_size": self.dist.world_size,
-                "best_eval": self.best_eval, "reached_target_at": self.reached_target_at,
-                "history": self.history,
-            }
-            (d / "trainer_state.json").write_text(json.dumps(meta))
-        # Per rank: env physics, episode accumulators, RNGs, current observation.
+        for r, blob in enumerate(gathered):
+            (d / f"rank{r}_state.safetensors").write_bytes(blob)
+        opt = self.ppo.optimizer.state_dict()
+        tensors = {}
+        for pid, st in opt["state"].items():
+            for k, v in st.items():
+                tensors[f"{pid}.{k}"] = v if torch.is_tensor(v) else torch.tensor(v)
+        save_pt(tensors, str(d / "optimizer_state.safetensors"))
+        meta = {
+            "iteration": self.iteration, "env_steps": self.env_steps, "wall_s": self.wall_s,
+            "learning_rate": self.ppo.learning_rate, "curriculum": self.curriculum.state_dict(),
+            "param_groups": opt["param_groups"], "world_size": self.dist.world_size,
+            "best_eval": self.best_eval, "reached_target_at": self.reached_target_at,
+            "history": self.history,
+        }
+        (d / "trainer_state.json").write_text(json.dumps(meta))
+
+    def _rank_state(self) -> dict[str, np.ndarray]:
+        """This rank's env physics, episode accumulators, RNGs and current observation."""
         env_state = self.env.state_dict()
         env_state.update(
             {"runner.ep_return": self.ep_return, "runner.ep_len": self.ep_len, "runner.phase_flags": self.phase_flags,
@@ -303,7 +311,7 @@ class PPORunner:
              "rng.torch_gen": self.torch_gen.get_state().numpy(),
              "rng.numpy": np.frombuffer(json.dumps(self.np_rng.bit_generator.state).encode(), dtype=np.uint8)}
         )
-        save_np({k: np.ascontiguousarray(v) for k, v in env_state.items()}, str(d / f"rank{r}_state.safetensors"))
+        return {k: np.ascontiguousarray(v) for k, v in env_state.items()}
 
     def load_checkpoint(self, ckpt: Path) -> None:
         d = Path(ckpt) / "training_state"
