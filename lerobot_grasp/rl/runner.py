@@ -51,14 +51,13 @@ class DistInfo:
         return self.rank == 0
 
 
-def init_distributed(device: str) -> DistInfo:
-    """Join the process group torchrun set up (gloo on CPU, NCCL on GPUs); no-op otherwise."""
+def init_distributed(device: str, backend: str | None = None) -> DistInfo:
+    """Join the process group torchrun set up (default gloo on CPU, NCCL on GPUs); no-op otherwise."""
     world = int(os.environ.get("WORLD_SIZE", "1"))
     if world <= 1:
         return DistInfo()
     if not dist.is_initialized():
-        backend = "nccl" if device.startswith("cuda") else "gloo"
-        dist.init_process_group(backend=backend)
+        dist.init_process_group(backend=backend or ("nccl" if device.startswith("cuda") else "gloo"))
     return DistInfo(dist.get_rank(), dist.get_world_size(), int(os.environ.get("LOCAL_RANK", "0")))
 
 

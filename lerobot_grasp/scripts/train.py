@@ -55,6 +55,8 @@ class TrainPPOConfig:
     eval_episodes: int = 100
     target_success: float | None = None
     num_threads: int | None = None
+    #: torch.distributed backend under torchrun: None = NCCL for a CUDA policy, gloo for CPU.
+    dist_backend: str | None = None
     progress_bar: bool = True
     log_freq: int = 10  # iterations between log lines
 
@@ -73,6 +75,7 @@ class TrainPPOConfig:
             (self.save_freq >= 1, f"save_freq must be >= 1, got {self.save_freq}"),
             (self.eval_freq >= 0, f"eval_freq must be >= 0, got {self.eval_freq}"),
             (self.target_success is None or 0 < self.target_success <= 1, "target_success must be in (0, 1]"),
+            (self.dist_backend in (None, "nccl", "gloo"), f"dist_backend must be nccl or gloo, got {self.dist_backend!r}"),
             (self.num_envs * self.policy.num_steps_per_env >= self.policy.num_mini_batches,
              "num_envs * policy.num_steps_per_env must be >= policy.num_mini_batches"),
         ]
@@ -106,10 +109,12 @@ def build(cfg: TrainPPOConfig):
     from lerobot_grasp.rl.runner import PPORunner, init_distributed
 
     pcfg = cfg.policy
-    dist_info = init_distributed(pcfg.device)
+    dist_info = init_distributed(pcfg.device, cfg.dist_backend)
     if dist_info.world_size > 1 and pcfg.device.startswith("cuda"):
-        pcfg.device = f"cuda:{dist_info.local_rank}"
-        torch.cuda.set_device(dist_info.local_rank)
+        # One GPU per rank; with fewer GPUs than ranks, ranks share them round-robin (gloo only:
+        # NCCL refuses two ranks on one GPU).
+        pcfg.device = f"cuda:{dist_info.local_rank % torch.cuda.device_count()}"
+        torch.cuda.set_device(pcfg.device)
     torch.manual_seed(cfg.seed + dist_info.rank)
     env = _make_env(cfg, cfg.num_envs)
     features = env_to_policy_features(cfg.env)
