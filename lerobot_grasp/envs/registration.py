@@ -7,10 +7,12 @@ import dataclasses
 import gymnasium as gym
 
 from lerobot_grasp.envs.tasks.grasp_cube import GraspCubeConfig, GraspCubeTask
+from lerobot_grasp.envs.tasks.stack_blocks import StackBlocksConfig, StackBlocksTask
 
 #: gym id -> (task class, task config class)
 TASKS = {
     "lerobot_grasp/GraspCube-v0": (GraspCubeTask, GraspCubeConfig),
+    "lerobot_grasp/StackBlocks-v0": (StackBlocksTask, StackBlocksConfig),
 }
 
 _ENV_KWARGS = {"obs_type", "image_size", "render_mode", "render_size"}
@@ -55,13 +57,28 @@ def make_grasp_cube_vector_env(num_envs: int = 1, **kwargs):
     return make_vector_env("lerobot_grasp/GraspCube-v0", num_envs=num_envs, **kwargs)
 
 
+def make_stack_blocks_env(**kwargs):
+    return make_env("lerobot_grasp/StackBlocks-v0", **kwargs)
+
+
+def make_stack_blocks_vector_env(num_envs: int = 1, **kwargs):
+    return make_vector_env("lerobot_grasp/StackBlocks-v0", num_envs=num_envs, **kwargs)
+
+
 def register_gym_envs() -> None:
-    if "lerobot_grasp/GraspCube-v0" in gym.registry:
-        return
-    gym.register(
-        "lerobot_grasp/GraspCube-v0",
-        entry_point="lerobot_grasp.envs.registration:make_grasp_cube_env",
-        vector_entry_point="lerobot_grasp.envs.registration:make_grasp_cube_vector_env",
-        max_episode_steps=GraspCubeConfig().max_episode_steps,
-        disable_env_checker=True,
-    )
+    if "lerobot_grasp/GraspCube-v0" not in gym.registry:
+        gym.register(
+            "lerobot_grasp/GraspCube-v0",
+            entry_point="lerobot_grasp.envs.registration:make_grasp_cube_env",
+            vector_entry_point="lerobot_grasp.envs.registration:make_grasp_cube_vector_env",
+            max_episode_steps=GraspCubeConfig().max_episode_steps,
+            disable_env_checker=True,
+        )
+    if "lerobot_grasp/StackBlocks-v0" not in gym.registry:
+        gym.register(
+            "lerobot_grasp/StackBlocks-v0",
+            entry_point="lerobot_grasp.envs.registration:make_stack_blocks_env",
+            vector_entry_point="lerobot_grasp.envs.registration:make_stack_blocks_vector_env",
+            max_episode_steps=StackBlocksConfig().max_episode_steps,
+            disable_env_checker=True,
+        )

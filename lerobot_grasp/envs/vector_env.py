@@ -140,7 +140,7 @@ class ManipulationVectorEnv(VectorEnv):
         out = {"sim.state": self.sim.batch.state.copy()}
         for name, values in self.sim._expanded_fields().items():
             out[f"model.{name}"] = values.copy()
-        for owner, names in self._STATEFUL.items():
+        for owner, names in self._stateful().items():
             obj = {"env": self, "controller": self.controller, "task": self._task}[owner]
             for name in names:
                 out[f"{owner}.{name}"] = np.array(getattr(obj, name), copy=True)
@@ -156,7 +156,7 @@ class ManipulationVectorEnv(VectorEnv):
         for key, values in state.items():
             if key.startswith("model."):
                 self.sim.expand(key[len("model."):])[...] = values
-        for owner, names in self._STATEFUL.items():
+        for owner, names in self._stateful().items():
             obj = {"env": self, "controller": self.controller, "task": self._task}[owner]
             for name in names:
                 getattr(obj, name)[...] = state[f"{owner}.{name}"]
@@ -170,6 +170,10 @@ class ManipulationVectorEnv(VectorEnv):
         "controller": ("arm_target", "gripper_target", "yaw_target", "last_action"),
         "task": ("hold_count", "success", "cube_half"),
     }
+
+    def _stateful(self) -> dict[str, tuple[str, ...]]:
+        """Arrays saved by :meth:`state_dict`; a task lists its own in ``stateful``."""
+        return {**self._STATEFUL, "task": getattr(self._task, "stateful", self._STATEFUL["task"])}
 
     def observe(self) -> dict:
         """The current observation (as the last ``step``/``reset`` returned it)."""
