@@ -1,0 +1,175 @@
+"""Scripted StackBlocks expert: pick the active block, carry it above its target, lower, release.
+
+It reads only the policy's observation (``observation.state`` and
+``observation.environment_state``) and emits ``ee_delta_pos_yaw`` actions (5-D), the action mode
+the PPO preset uses, so it runs inside ``lerobot-eval``, the recorder and -- as a teacher -- inside
+PPO (``lerobot-grasp-train --expert=stack_expert``).
+
+It is *stateless*: the action is a function of the current observation only (which block is
+active, whether it is grasped, where it is relative to the hand and to its target).  So it acts
+sensibly from any state, including the intermediate-stage resets and states a learning policy
+visits (what an expert queried for DAgger-style supervision needs), and it retries by itself when
+a grasp misses or a block drops.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from lerobot_grasp.envs.robot import MAX_YAW
+from lerobot_grasp.envs.scene import HOME_QPOS
+from lerobot_grasp.policies.experts.grasp_cube_expert import cube_yaw, grasp_yaw
+from lerobot_grasp.policies.experts.ik import BatchedIK
+
+# agent_pos layout (PandaController.observe)
+Q, GRIP = slice(0, 7), 14
+# environment_state layout (StackBlocksTask.observe)
+BLOCK_STRIDE = 13
+A_REL_TCP, A_REL_TARGET, A_ONEHOT, A_GRASPED = slice(39, 42), slice(42, 45), slice(45, 48), 48
+
+
+@dataclass
+class StackExpertParams:
+    approach_height: float = 0.08  # m, TCP above the block before descending
+    safe_height: float = 0.08  # m, TCP above the active block's target before moving sideways
+    hover_clearance: float = 0.04  # m, block above its target before lowering
+    travel_clearance: float = 0.03  # m, block bottom above the target top before moving sideways
+    release_height: float = 0.006  # m, open when the block is this close above its target
+    align_tol: float = 0.006  # m, block over its target (xy) before lowering
+    reach_tol: float = 0.008  # m, TCP over the block (xy) before descending
+    grasp_tol: float = 0.008  # m, TCP at the block centre -> close
+    yaw_tol: float = 0.06  # rad
+    open_width: float = 0.07  # m, finger opening needed before descending onto a block
+    block_size: float = 0.05  # m
+    hold_dist: float = 0.02  # m, block centre within this of the TCP when held
+    gain: float = 1.0  # action = gain * error / max_ee_step (clipped to [-1, 1])
+    max_ee_step: float = 0.02  # m, the controller's TCP step at |action| = 1
+    max_rot_step: float = 0.1  # rad, the controller's yaw step at |action| = 1
+    yaw_gain: float = 0.3  # below 1: the hand's yaw lags the command, full gain overshoots
+    #: The wrist servo turns the hand by at most ~0.04 rad per step; commanding more winds up the
+    #: controller's yaw target (which the observation does not show) and overshoots.
+    max_yaw_action: float = 0.35
+
+
+class StackBlocksExpert:
+    """Batched stateless controller; ``act(agent_pos, env_state) -> (N, 5) ee_delta_pos_yaw``."""
+
+    def __init__(self, params: StackExpertParams | None = None) -> None:
+        self.p = params or StackExpertParams()
+        self.ik = BatchedIK()
+        _, home_rot = self.ik.tcp_pose(HOME_QPOS[None])
+        self.home_x = home_rot[0, :, 0]  # hand x axis at home (world), for the yaw measurement
+        #: Direction (world yaw) of the hand's finger axis (its long side) at home.
+        self.home_finger_angle = float(np.arctan2(home_rot[0, 1, 1], home_rot[0, 0, 1]))
+
+    def reset(self, env_ids=None) -> None:
+        """Nothing to reset (stateless); kept for the policy interface."""
+
+    def hand_yaw(self, q: np.ndarray) -> np.ndarray:
+        """Hand yaw relative to home [rad] (the quantity ``ee_delta_pos_yaw`` commands)."""
+        _, rot = self.ik.tcp_pose(q)
+        x = rot[:, :, 0]
+        home = np.arctan2(self.home_x[1], self.home_x[0])
+        return (np.arctan2(x[:, 1], x[:, 0]) - home + np.pi) % (2 * np.pi) - np.pi
+
+    def _grasp_yaw(self, env_state, active, a, quat, yaw) -> np.ndarray:
+        """Hand yaw for grasping the active block: one of its four face-aligned yaws, the one
+        whose finger axis (the hand's long side, 20 cm) points across the direction to the
+        nearest other block (so the hand does not hit the tower or the other block), turning the
+        hand least."""
+        n = len(a)
+        base = grasp_yaw(cube_yaw(quat))
+        cands = base[:, None] + np.array([0.0, -np.pi / 2, np.pi / 2])[None]
+        others = np.stack([env_state[:, b * BLOCK_STRIDE : b * BLOCK_STRIDE + 3] for b in range(3)], axis=1)
+        d = others[:, :, :2] - a[:, None, :2]
+        dist = np.linalg.norm(d, axis=2)
+        dist[np.arange(n), active] = np.inf
+        near = d[np.arange(n), np.argmin(dist, axis=1)]
+        ang = np.arctan2(near[:, 1], near[:, 0])
+        # Across enough (within 60 degrees of perpendicular), then the least rotation from now.
+        cost = (np.abs(np.cos(self.home_finger_angle + cands - ang[:, None])) > 0.5) + 0.1 * np.abs(cands - yaw[:, None])
+        cost = np.where(np.abs(cands) <= MAX_YAW, cost, np.inf)
+        return cands[np.arange(n), np.argmin(cost, axis=1)]
+
+    def act(self, agent_pos: np.ndarray, env_state: np.ndarray) -> np.ndarray:
+        p = self.p
+        n = len(agent_pos)
+        onehot = env_state[:, A_ONEHOT]
+        done = onehot[:, 2] > 0.5
+        active = np.where(onehot[:, 1] > 0.5, 2, 1)  # green = 1, blue = 2
+        off = active[:, None] * BLOCK_STRIDE
+        rows = np.arange(n)[:, None]
+        a = env_state[rows, off + np.arange(3)]
+        quat = env_state[rows, off + 3 + np.arange(4)]
+        tcp = a - env_state[:, A_REL_TCP]
+        target = a - env_state[:, A_REL_TARGET]
+        opening = agent_pos[:, GRIP]
+        # Holding: the env's force-based flag, or fingers closed to the block's width with the
+        # block between them (the force flag can flicker while the hand accelerates).
+        between = np.linalg.norm(a - tcp, axis=1) < p.hold_dist
+        width_ok = (opening > p.block_size - 0.012) & (opening < p.block_size + 0.006)
+        grasped = (env_state[:, A_GRASPED] > 0.5) | (between & width_ok & (agent_pos[:, -1] < 0))
+        yaw = self.hand_yaw(agent_pos[:, Q])
+
+        goal = tcp.copy()
+        grip = np.ones(n)
+        yaw_des = yaw.copy()
+        z = np.array([0.0, 0.0, 1.0])
+        d_xy_target = np.linalg.norm(a[:, :2] - target[:, :2], axis=1)
+        placed = (d_xy_target < 2 * p.align_tol) & (np.abs(a[:, 2] - target[:, 2]) < 2 * p.release_height)
+
+        # 1. Carrying the active block: up, over the target, down, open.
+        hold = tcp - a  # TCP relative to the held block
+        aligned = d_xy_target < p.align_tol
+        high_enough = a[:, 2] >= target[:, 2] + p.travel_clearance
+        block_goal = np.where(
+            aligned[:, None],
+            target + z * 0.0,
+            np.where(high_enough[:, None], target + z * p.hover_clearance,
+                     np.column_stack([a[:, :2], np.maximum(a[:, 2], target[:, 2] + p.hover_clearance)])),
+        )
+        lowering = aligned & (a[:, 2] - target[:, 2] < p.release_height)
+        carry = grasped & ~done
+        goal = np.where(carry[:, None], block_goal + hold, goal)
+        grip = np.where(carry, np.where(lowering, 1.0, -1.0), grip)
+
+        # 2. Released on its target (pads still near): open and move straight up.
+        leaving = ~grasped & ~done & placed
+        goal = np.where(leaving[:, None], tcp + z * 0.05, goal)
+
+        # 3. Approach the active block: (rise clear of the tower,) above it aligned in yaw, then
+        #    down, then close.  Fingers not yet open (just released, or a missed grasp): open
+        #    and rise in place first, so the hand never drags a block sideways.
+        approach = ~grasped & ~done & ~placed
+        want_yaw = self._grasp_yaw(env_state, active, a, quat, yaw)
+        yaw_ok = np.abs(want_yaw - yaw) < p.yaw_tol
+        d_xy = np.linalg.norm(tcp[:, :2] - a[:, :2], axis=1)
+        above = a + z * p.approach_height
+        at_block = np.linalg.norm(tcp - a, axis=1) < p.grasp_tol
+        low = tcp[:, 2] < a[:, 2] + p.approach_height - 0.03
+        fingers_open = opening > p.open_width
+        descend = ((d_xy < p.reach_tol) & yaw_ok & fingers_open) | ((d_xy < 2 * p.reach_tol) & low)
+        # Far from the block: travel at a safe height (rising in place first when below it).
+        safe_z = target[:, 2] + p.safe_height
+        far = ~descend & (d_xy > 0.02)
+        travel = np.where((tcp[:, 2] < safe_z - 0.03)[:, None], np.column_stack([tcp[:, :2], safe_z]),
+                          np.column_stack([a[:, :2], safe_z]))
+        a_goal = np.where(descend[:, None], a, above)
+        a_goal = np.where(far[:, None], travel, a_goal)
+        stuck = ~descend & ~fingers_open & ~at_block
+        a_goal = np.where(stuck[:, None], tcp + z * 0.02, a_goal)
+        goal = np.where(approach[:, None], a_goal, goal)
+        closing = approach & at_block
+        grip = np.where(approach, np.where(closing, -1.0, 1.0), grip)
+        yaw_des = np.where(approach & ~low, want_yaw, yaw_des)
+
+        # 4. Tower complete: open and move up.
+        goal = np.where(done[:, None], np.column_stack([tcp[:, :2], np.maximum(tcp[:, 2], target[:, 2] + 0.1)]), goal)
+
+        action = np.empty((n, 5), dtype=np.float32)
+        action[:, :3] = np.clip(p.gain * (goal - tcp) / p.max_ee_step, -1.0, 1.0)
+        action[:, 3] = np.clip(p.yaw_gain * (yaw_des - yaw) / p.max_rot_step, -p.max_yaw_action, p.max_yaw_action)
+        action[:, 4] = grip
+        return action
