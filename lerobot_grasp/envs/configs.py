@@ -1,4 +1,4 @@
-"""LeRobot ``EnvConfig`` types: ``--env.type=grasp_cube`` (thin glue over the gym envs)."""
+"""LeRobot ``EnvConfig`` types: ``--env.type=grasp_cube`` / ``stack_blocks`` (thin glue over the gym envs)."""
 
 from __future__ import annotations
 
@@ -12,6 +12,7 @@ from lerobot.utils.constants import ACTION, OBS_ENV_STATE, OBS_IMAGES, OBS_STATE
 
 from lerobot_grasp.envs.robot import ACTION_MODES, action_dim, robot_state_dim
 from lerobot_grasp.envs.tasks.grasp_cube import GraspCubeConfig, check_level
+from lerobot_grasp.envs.tasks.stack_blocks import StackBlocksConfig, StackBlocksTask
 from lerobot_grasp.envs.vector_env import CAMERAS, OBS_TYPES
 
 VECTORIZATIONS = ("batched", "gym")
@@ -114,3 +115,35 @@ class GraspCubeEnv(ManipulationEnvConfig):
     episode_length: int = GraspCubeConfig().max_episode_steps
     ENV_STATE_DIM: ClassVar[int] = 10
     NUM_LEVELS: ClassVar[int] = len(GraspCubeConfig().levels)
+
+
+@EnvConfig.register_subclass("stack_blocks")
+@dataclass
+class StackBlocksEnv(ManipulationEnvConfig):
+    """Franka stacking red, green and blue 5 cm blocks (``lerobot_grasp/StackBlocks-v0``).
+
+    Curriculum levels: 0 lift the green block, 1 green on red, 2 blue on green on red.
+    ``intermediate_starts=true`` (training) starts a fraction of episodes from intermediate
+    stages (a block already stacked or in the gripper); evaluation leaves it off.
+    """
+
+    task: str | None = "StackBlocks-v0"
+    fps: int = int(StackBlocksConfig().control_freq)
+    episode_length: int = StackBlocksConfig().max_episode_steps
+    action_mode: str = "ee_delta_pos_yaw"
+    intermediate_starts: bool = False
+    ENV_STATE_DIM: ClassVar[int] = StackBlocksTask.env_state_dim
+    NUM_LEVELS: ClassVar[int] = len(StackBlocksConfig().levels)
+
+    def __post_init__(self) -> None:
+        if self.randomization != "none":
+            raise ValueError(
+                f"env.randomization={self.randomization!r}: stack_blocks has no domain-randomisation presets; "
+                "leave it at 'none'"
+            )
+        super().__post_init__()
+
+    def task_kwargs(self) -> dict:
+        kw = super().task_kwargs()
+        kw.pop("randomization")
+        return {**kw, "intermediate_starts": self.intermediate_starts}

@@ -106,7 +106,7 @@ class StackRewardConfig:
 class StackBlocksConfig:
     control_freq: float = 25.0  # Hz
     physics_dt: float = 0.005  # s
-    episode_length_s: float = 12.0
+    episode_length_s: float = 15.0
     action_mode: str = "ee_delta_pos_yaw"
     joint_speed_scale: float = 1.0
     block_size: float = 0.05  # edge length [m]
