@@ -1,8 +1,9 @@
 """Evaluation of any LeRobot policy on a lerobot_grasp task, per curriculum level and under shift.
 
 Runs through LeRobot's own observation preprocessing and the policy's saved processors, on the
-batched env, with held-out seeds (disjoint from training's).  Per condition: success, grasp, lift
-and hold rates ("ever happened in the episode"), each with a Wilson 95% confidence interval.
+batched env, with held-out seeds (disjoint from training's).  Per condition: the task's metrics
+("ever happened in the episode"; GraspCube: success, grasp, lift, hold; StackBlocks: success =
+stack completion of the level, grasp, lift, stack2, stack3), each with a Wilson 95% interval.
 """
 
 from __future__ import annotations
@@ -26,7 +27,22 @@ from lerobot_grasp.envs.tasks.grasp_cube import (
 from lerobot_grasp.envs.vector_env import ManipulationVectorEnv
 
 HELDOUT_SEED = 20_000_000
-METRICS = ("success", "grasp", "lift", "hold")
+#: Metric name -> info key, for tasks that do not declare ``eval_metrics``.
+DEFAULT_METRICS = {"success": "is_success", "grasp": "is_grasped", "lift": "is_lifted", "hold": "is_held"}
+METRICS = tuple(DEFAULT_METRICS)
+
+
+def task_metrics(task_cls) -> dict[str, str]:
+    return dict(getattr(task_cls, "eval_metrics", DEFAULT_METRICS))
+
+
+def task_classes(env_cfg):
+    """(task class, task config class) behind a LeRobot env config."""
+    from lerobot_grasp.envs.registration import TASKS
+
+    if env_cfg.gym_id not in TASKS:
+        raise ValueError(f"lerobot-grasp-eval evaluates lerobot_grasp tasks {sorted(TASKS)}, got {env_cfg.gym_id!r}")
+    return TASKS[env_cfg.gym_id]
 
 
 def wilson_interval(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
@@ -44,13 +60,16 @@ def wilson_interval(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
 class Condition:
     name: str
     level: int
-    levels: list[CurriculumLevel] = field(default_factory=default_levels)
+    #: Curriculum table of the condition (GraspCube's by default); None: the task's own default.
+    levels: list[CurriculumLevel] | None = field(default_factory=default_levels)
     randomization: DomainRandomization | None = None
     description: str = ""
 
 
-def level_conditions(num_levels: int = 4) -> list[Condition]:
-    return [Condition(f"level{lv}", lv, description=f"curriculum level {lv} (training distribution)") for lv in range(num_levels)]
+def level_conditions(num_levels: int = 4, task_default_levels: bool = False) -> list[Condition]:
+    extra = {"levels": None} if task_default_levels else {}
+    return [Condition(f"level{lv}", lv, description=f"curriculum level {lv} (training distribution)", **extra)
+            for lv in range(num_levels)]
 
 
 def generalization_conditions() -> list[Condition]:
@@ -118,31 +137,35 @@ class LeRobotPolicyRunner:
 
 
 def run_condition(runner: LeRobotPolicyRunner, cond: Condition, n_episodes: int, env_kwargs: dict,
-                  seed: int = HELDOUT_SEED, num_threads: int | None = None) -> dict:
-    cfg = GraspCubeConfig(**env_kwargs, curriculum_level=cond.level, levels=cond.levels,
-                          custom_randomization=cond.randomization)
-    env = ManipulationVectorEnv(GraspCubeTask, cfg, num_envs=n_episodes, render_mode=None, autoreset=False,
+                  seed: int = HELDOUT_SEED, num_threads: int | None = None, task=None) -> dict:
+    task_cls, cfg_cls = task or (GraspCubeTask, GraspCubeConfig)
+    extra = {}
+    if cond.levels is not None:
+        extra["levels"] = cond.levels
+    if cond.randomization is not None:
+        extra["custom_randomization"] = cond.randomization
+    cfg = cfg_cls(**env_kwargs, curriculum_level=cond.level, **extra)
+    metrics = task_metrics(task_cls)
+    env = ManipulationVectorEnv(task_cls, cfg, num_envs=n_episodes, render_mode=None, autoreset=False,
                                 num_threads=num_threads)
     try:
         obs, _ = env.reset(seed=seed)
         runner.reset()
         done = np.zeros(n_episodes, dtype=bool)
-        ever = {m: np.zeros(n_episodes, dtype=bool) for m in METRICS}
+        ever = {m: np.zeros(n_episodes, dtype=bool) for m in metrics}
         for _ in range(env._max_episode_steps):
             obs, _, term, trunc, info = env.step(runner.act(obs, env.task_description))
             live = ~done
-            ever["success"] |= info["is_success"] & live
-            ever["grasp"] |= info["is_grasped"] & live
-            ever["lift"] |= info["is_lifted"] & live
-            ever["hold"] |= info["is_held"] & live
+            for m, key in metrics.items():
+                ever[m] |= info[key] & live
             done |= term | trunc
             if done.all():
                 break
     finally:
         env.close()
     out = {"condition": cond.name, "description": cond.description, "n_episodes": n_episodes,
-           "curriculum_level": cond.level}
-    for m in METRICS:
+           "curriculum_level": cond.level, "metrics": list(metrics)}
+    for m in metrics:
         k = int(ever[m].sum())
         lo, hi = wilson_interval(k, n_episodes)
         out[f"{m}_rate"], out[f"{m}_ci95"] = k / n_episodes, [lo, hi]
@@ -155,9 +178,10 @@ def write_report(results: dict, out_dir: Path) -> None:
     lines = [f"# Evaluation: {results['policy']}", "", f"env: `{results['env']}`, {results['n_episodes']} episodes per "
              f"condition, held-out seeds from {results['seed']}, deterministic actions.", ""]
     for suite, rows in results["suites"].items():
-        lines += [f"## {suite}", "", "| condition | success | grasp | lift | hold |", "|---|---|---|---|---|"]
+        metrics = rows[0].get("metrics", METRICS) if rows else METRICS
+        lines += [f"## {suite}", "", "| condition | " + " | ".join(metrics) + " |", "|---" * (len(metrics) + 1) + "|"]
         for r in rows:
-            cells = [f"{r[f'{m}_rate'] * 100:.0f}% [{r[f'{m}_ci95'][0] * 100:.0f}, {r[f'{m}_ci95'][1] * 100:.0f}]" for m in METRICS]
+            cells = [f"{r[f'{m}_rate'] * 100:.0f}% [{r[f'{m}_ci95'][0] * 100:.0f}, {r[f'{m}_ci95'][1] * 100:.0f}]" for m in metrics]
             lines.append(f"| {r['condition']} ({r['description']}) | " + " | ".join(cells) + " |")
         lines.append("")
     lines.append("Rates are 'happened at least once in the episode'; brackets are Wilson 95% intervals.")
@@ -172,27 +196,29 @@ def _plot(results: dict, path: Path) -> None:
     import matplotlib.pyplot as plt
 
     rows = [r for rows in results["suites"].values() for r in rows]
+    metrics = rows[0].get("metrics", METRICS) if rows else METRICS
     fig, ax = plt.subplots(figsize=(max(6, 1.3 * len(rows)), 4))
-    width = 0.2
+    width = 0.8 / len(metrics)
     x = np.arange(len(rows))
-    for i, m in enumerate(METRICS):
+    for i, m in enumerate(metrics):
         rates = np.array([r[f"{m}_rate"] for r in rows])
         lo = np.maximum(0.0, rates - np.array([r[f"{m}_ci95"][0] for r in rows]))
         hi = np.maximum(0.0, np.array([r[f"{m}_ci95"][1] for r in rows]) - rates)
-        ax.bar(x + (i - 1.5) * width, rates, width, yerr=[lo, hi], capsize=2, label=m)
+        ax.bar(x + (i - (len(metrics) - 1) / 2) * width, rates, width, yerr=[lo, hi], capsize=2, label=m)
     ax.set_xticks(x, [r["condition"] for r in rows], rotation=30, ha="right", fontsize=8)
     ax.set_ylim(0, 1.05)
     ax.set_ylabel("rate (95% CI)")
-    ax.legend(ncol=4, fontsize=8, loc="lower left")
+    ax.legend(ncol=len(metrics), fontsize=8, loc="lower left")
     ax.set_title(results["policy"])
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)
 
 
-def env_kwargs_from_config(env_cfg) -> dict:
-    """GraspCubeConfig fields that the LeRobot env config sets."""
+def env_kwargs_from_config(env_cfg, cfg_cls=GraspCubeConfig) -> dict:
+    """Task-config fields that the LeRobot env config sets (not the level, DR or reset mode:
+    evaluation sets those per condition, and always starts from scratch)."""
     kw = env_cfg.task_kwargs()
-    kw.pop("curriculum_level")
-    kw.pop("randomization")
-    return {k: v for k, v in kw.items() if k in {f.name for f in dataclasses.fields(GraspCubeConfig)}}
+    for k in ("curriculum_level", "randomization", "intermediate_starts"):
+        kw.pop(k, None)
+    return {k: v for k, v in kw.items() if k in {f.name for f in dataclasses.fields(cfg_cls)}}

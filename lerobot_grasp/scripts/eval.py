@@ -2,6 +2,10 @@
 
     lerobot-grasp-eval --policy.path=policies/grasp_cube_ppo --env.action_mode=ee_delta_pos
     lerobot-grasp-eval --policy.type=grasp_expert --suite=all --n_episodes=200
+    lerobot-grasp-eval --env.type=stack_blocks --policy.type=stack_expert --suite=levels
+
+For ``stack_blocks`` the rates per level are success (= stack completion of the level's goal),
+grasp, lift, stack2 and stack3; it has a ``levels`` suite only.
 
 Writes ``eval_info.json``, ``report.md`` and ``eval.png`` to ``--output_dir``.
 """
@@ -58,8 +62,15 @@ def evaluate(cfg: EvalConfig) -> dict:
         generalization_conditions,
         level_conditions,
         run_condition,
+        task_classes,
         write_report,
     )
+    from lerobot_grasp.envs.tasks.grasp_cube import GraspCubeTask
+
+    task = task_classes(cfg.env)
+    is_grasp_cube = task[0] is GraspCubeTask
+    if cfg.suite == "generalization" and not is_grasp_cube:
+        raise ValueError(f"suite 'generalization' exists for grasp_cube only; use --suite=levels for {cfg.env.type}")
 
     if cfg.policy.pretrained_path:
         runner = LeRobotPolicyRunner.from_pretrained(cfg.policy.pretrained_path, cfg.env, device=cfg.policy.device)
@@ -69,10 +80,10 @@ def evaluate(cfg: EvalConfig) -> dict:
         name = f"policy.type={cfg.policy.type}"
     suites = {}
     if cfg.suite in ("levels", "all"):
-        suites["levels"] = level_conditions(cfg.env.NUM_LEVELS)
-    if cfg.suite in ("generalization", "all"):
+        suites["levels"] = level_conditions(cfg.env.NUM_LEVELS, task_default_levels=not is_grasp_cube)
+    if cfg.suite in ("generalization", "all") and is_grasp_cube:
         suites["generalization"] = generalization_conditions()
-    kwargs = env_kwargs_from_config(cfg.env)
+    kwargs = env_kwargs_from_config(cfg.env, task[1])
     results = {"policy": name, "env": cfg.env.type, "action_mode": cfg.env.action_mode,
                "n_episodes": cfg.n_episodes, "seed": cfg.seed, "suites": {}}
     total = sum(len(v) for v in suites.values())
@@ -80,7 +91,8 @@ def evaluate(cfg: EvalConfig) -> dict:
         for suite, conds in suites.items():
             rows = []
             for cond in conds:
-                rows.append(run_condition(runner, cond, cfg.n_episodes, kwargs, seed=cfg.seed, num_threads=cfg.num_threads))
+                rows.append(run_condition(runner, cond, cfg.n_episodes, kwargs, seed=cfg.seed,
+                                          num_threads=cfg.num_threads, task=task))
                 bar.update(1)
                 bar.set_postfix_str(f"{cond.name}: {rows[-1]['success_rate'] * 100:.0f}%")
             results["suites"][suite] = rows
