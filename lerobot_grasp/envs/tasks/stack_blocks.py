@@ -186,7 +186,7 @@ class StackBlocksTask:
     #: one-hot of the active block (green, blue, none: tower complete) (3), grasped flag (1).
     env_state_dim = 3 * 13 + 10
     #: Task arrays that ``ManipulationVectorEnv.state_dict`` saves for exact resume.
-    stateful = ("hold_count", "success", "base_xy")
+    stateful = ("hold_count", "success", "base_xy", "levels", "fresh", "fresh_held")
     #: ``lerobot-grasp-eval`` metrics: name -> info key (rate of "happened in the episode").
     eval_metrics = {
         "success": "is_success",
@@ -237,6 +237,11 @@ class StackBlocksTask:
         #: Where red was placed (its "target": the tower's base).
         self.base_xy = np.tile(np.asarray(self.cfg.slots[0], dtype=float), (n, 1))
         self.levels = np.full(n, self.cfg.curriculum_level, dtype=np.int64)
+        #: Envs reset since the last step: contact sensors hold no data of the new episode yet
+        #: (``mujoco.batch`` computes them only when stepping), so the first observation takes
+        #: the grasp from the reset itself (``fresh_held``: the block placed in the hand).
+        self.fresh = np.zeros(n, dtype=bool)
+        self.fresh_held = np.zeros((n, 3), dtype=bool)
 
     # ------------------------------------------------------------------ reset
     def reset(self, ids: np.ndarray, keys: np.ndarray, episodes: np.ndarray, levels: np.ndarray) -> None:
@@ -301,6 +306,9 @@ class StackBlocksTask:
             self.ctl._write_ctrl(ids[held])
         self.hold_count[ids] = 0
         self.success[ids] = False
+        self.fresh[ids] = True
+        self.fresh_held[ids] = False
+        self.fresh_held[ids[held], held_block[held]] = True
         if held.any():  # let the grasp form (a few physics steps) before the episode starts
             hid = ids[held]
             sim.forward(hid)
@@ -336,7 +344,12 @@ class StackBlocksTask:
         y_hand = self.ctl.tcp_mat()[:, :, 1]
         along = np.einsum("nbpk,nk->nbp", f, y_hand) * np.array([-1.0, 1.0])
         norm = np.sqrt(np.einsum("nbpk,nbpk->nbp", f, f))
-        return np.where(along >= SQUEEZE_COS * norm, along, 0.0), norm.sum(axis=2)
+        squeeze, touch = np.where(along >= SQUEEZE_COS * norm, along, 0.0), norm.sum(axis=2)
+        if self.fresh.any():
+            held = self.fresh_held[self.fresh]
+            squeeze[self.fresh] = np.where(held[:, :, None], np.inf, 0.0)
+            touch[self.fresh] = np.where(held, np.inf, 0.0)
+        return squeeze, touch
 
     def _state(self) -> dict:
         """Geometric relations (stacked, grasped, released, targets) of the current state."""
@@ -388,6 +401,7 @@ class StackBlocksTask:
 
     # ------------------------------------------------------------------ reward and success
     def evaluate(self) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+        self.fresh[:] = False  # called after a step: the sensors describe the current episode
         cfg, r = self.cfg, self.cfg.reward
         st = self._state()
         tcp = self.ctl.tcp_pos()
