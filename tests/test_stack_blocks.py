@@ -247,3 +247,48 @@ def test_lerobot_eval_cli_with_expert(tmp_path):
     assert proc.returncode == 0, proc.stderr[-3000:]
     info = json.loads((out / "eval_info.json").read_text())["overall"]
     assert info["n_episodes"] == 2 and info["pc_success"] == 100.0
+
+
+TINY_STACK = [
+    "--env.type=stack_blocks", "--env.intermediate_starts=true", "--num_envs=16", "--policy.num_steps_per_env=8",
+    "--policy.num_mini_batches=2", "--policy.num_learning_epochs=2", "--policy.actor_hidden_dims=[32,32]",
+    "--policy.critic_hidden_dims=[32,32]", "--eval_freq=0", "--progress_bar=false", "--expert=stack_expert",
+    "--bc_coef=1.0", "--policy.schedule=fixed",
+]
+
+
+def _cli(name, *args):
+    bin_dir = Path(sys.executable).parent
+    env = dict(os.environ, MUJOCO_GL="egl", OMP_NUM_THREADS="1")
+    return subprocess.run([str(bin_dir / name), *args], capture_output=True, text=True, timeout=600, env=env)
+
+
+def test_ppo_with_expert_bc_resumes_exactly_and_evaluates(tmp_path):
+    from safetensors.torch import load_file
+
+    straight, resumed = tmp_path / "straight", tmp_path / "resumed"
+    p = _cli("lerobot-grasp-train", *TINY_STACK, "--max_iterations=4", "--save_freq=2", f"--output_dir={straight}")
+    assert p.returncode == 0, p.stderr[-3000:]
+    assert _cli("lerobot-grasp-train", *TINY_STACK, "--max_iterations=2", "--save_freq=2",
+                f"--output_dir={resumed}").returncode == 0
+    p = _cli("lerobot-grasp-train", f"--output_dir={resumed}", "--resume=true", "--max_iterations=4")
+    assert p.returncode == 0, p.stderr[-3000:]
+    a = load_file(straight / "checkpoints" / "last" / "pretrained_model" / "model.safetensors")
+    b = load_file(resumed / "checkpoints" / "last" / "pretrained_model" / "model.safetensors")
+    assert all(np.array_equal(a[k].numpy(), b[k].numpy()) for k in a)
+    state = json.loads((straight / "checkpoints" / "last" / "training_state" / "trainer_state.json").read_text())
+    bc = [h["bc_loss"] for h in state["history"]]
+    assert len(bc) == 4 and all(np.isfinite(bc)) and bc[-1] < bc[0]  # the policy moves towards the expert
+    # The trained policy goes through lerobot-grasp-eval's per-level stacking report.
+    out = tmp_path / "eval"
+    p = _cli("lerobot-grasp-eval", f"--policy.path={straight / 'checkpoints' / 'last' / 'pretrained_model'}",
+             "--env.type=stack_blocks", "--env.episode_length=50", "--n_episodes=2", "--suite=levels",
+             f"--output_dir={out}")
+    assert p.returncode == 0, p.stderr[-3000:]
+    rows = json.loads((out / "eval_info.json").read_text())["suites"]["levels"]
+    assert [r["condition"] for r in rows] == ["level0", "level1", "level2"]
+    assert {"success_rate", "grasp_rate", "stack2_rate", "stack3_rate"} <= set(rows[0])
+    # An expert that does not fit the task is refused with a clear message.
+    p = _cli("lerobot-grasp-train", *TINY_STACK, "--max_iterations=1", "--expert=grasp_expert",
+             f"--output_dir={tmp_path / 'bad'}")
+    assert p.returncode != 0 and "stateless scripted experts" in p.stderr

@@ -57,9 +57,14 @@ class PPO:
         self.learning_rate = cfg.learning_rate
         self.optimizer = torch.optim.Adam(model.parameters(), lr=self.learning_rate)
 
-    def update(self, storage: RolloutStorage, generator: torch.Generator) -> dict[str, float]:
+    def update(self, storage: RolloutStorage, generator: torch.Generator, bc_coef: float = 0.0) -> dict[str, float]:
+        """One PPO update; ``bc_coef > 0`` adds ``bc_coef * |mean action - expert action|^2``
+        (the expert's actions on the rollout's own states, DAgger-style; see the trainer's
+        ``expert`` option)."""
         cfg = self.cfg
         stats = {"value_loss": 0.0, "surrogate_loss": 0.0, "entropy": 0.0, "kl": 0.0, "bounds_loss": 0.0}
+        if bc_coef > 0:
+            stats["bc_loss"] = 0.0
         n_updates = 0
         for _ in range(cfg.num_learning_epochs):
             for mb in storage.minibatches(cfg.num_mini_batches, generator):
@@ -90,6 +95,10 @@ class PPO:
                 # stops exploring the other direction (rl_games' bounds loss).
                 bounds = torch.relu(pi.mean.abs() - 1.0).pow(2).sum(-1).mean()
                 loss = pg_loss + cfg.value_loss_coef * v_loss - cfg.entropy_coef * entropy + cfg.bounds_loss_coef * bounds
+                if bc_coef > 0:
+                    bc = (pi.mean - mb["expert_actions"]).pow(2).sum(-1).mean()
+                    loss = loss + bc_coef * bc
+                    stats["bc_loss"] += bc.item()
                 if not torch.isfinite(loss):
                     raise TrainingDiverged(
                         f"PPO loss is not finite (surrogate {pg_loss.item()}, value {v_loss.item()}, "

@@ -67,6 +67,23 @@ def all_reduce_sum(t: torch.Tensor) -> torch.Tensor:
     return t
 
 
+# ----------------------------------------------------------------------------- experts
+#: Scripted teachers usable for the auxiliary BC term: stateless (the action depends on the
+#: current observation only), so they can be queried on any state the learner visits.
+EXPERTS = {
+    "stack_expert": ("lerobot_grasp.policies.experts.stack_blocks_expert", "StackBlocksExpert"),
+}
+
+
+def make_expert(name: str):
+    if name not in EXPERTS:
+        raise ValueError(f"expert must be one of {sorted(EXPERTS)} (stateless scripted experts), got {name!r}")
+    import importlib
+
+    module, cls = EXPERTS[name]
+    return getattr(importlib.import_module(module), cls)()
+
+
 # ----------------------------------------------------------------------------- runner
 @dataclass
 class IterationLog:
@@ -90,7 +107,11 @@ class PPORunner:
         self.ppo = PPO(self.model, pcfg, self.device)
         self.num_envs = env.num_envs
         obs_dim = sum(pcfg.input_features[k].shape[0] for k in pcfg.observation_keys)
-        self.storage = RolloutStorage(pcfg.num_steps_per_env, self.num_envs, obs_dim, policy.action_dim, self.device)
+        #: Scripted teacher for the auxiliary BC term (``cfg.expert``), queried on every state.
+        self.expert = make_expert(cfg.expert) if getattr(cfg, "expert", None) else None
+        self.agent_dim = pcfg.input_features[pcfg.observation_keys[0]].shape[0]
+        self.storage = RolloutStorage(pcfg.num_steps_per_env, self.num_envs, obs_dim, policy.action_dim, self.device,
+                                      expert_actions=self.expert is not None)
         self.curriculum = SuccessCurriculum(cfg.curriculum, len(env.cfg.levels))
         self.np_rng = np.random.default_rng(cfg.seed + 7919 * self.dist.rank)
         self.torch_gen = torch.Generator().manual_seed(cfg.seed + 104729 * self.dist.rank)
@@ -111,6 +132,27 @@ class PPORunner:
         if not torch.isfinite(x).all():
             raise TrainingDiverged("the environment returned a NaN/inf observation")
         return x
+
+    def expert_actions(self, obs: torch.Tensor) -> torch.Tensor:
+        """The scripted expert's actions on flat observations (agent_pos | environment_state)."""
+        x = obs.detach().cpu().double().numpy()
+        a = self.expert.act(x[:, : self.agent_dim], x[:, self.agent_dim :])
+        if a.shape != (len(x), self.policy.action_dim):
+            raise ValueError(
+                f"expert {self.cfg.expert!r} returned actions of shape {a.shape[1:]}, the policy acts in "
+                f"({self.policy.action_dim},): use the env/action_mode the expert is written for"
+            )
+        return torch.as_tensor(a, dtype=torch.float32, device=self.device)
+
+    def bc_coef(self) -> float:
+        """Weight of the auxiliary BC term now: ``bc_coef``, decayed linearly to 0 over
+        ``bc_decay_iterations`` iterations (0: constant)."""
+        if self.expert is None:
+            return 0.0
+        coef, decay = float(self.cfg.bc_coef), int(self.cfg.bc_decay_iterations)
+        if decay > 0:
+            coef *= max(0.0, 1.0 - self.iteration / decay)
+        return coef
 
     def _sync_parameters(self) -> None:
         if self.dist.world_size > 1:
@@ -142,6 +184,7 @@ class PPORunner:
             actions = pi.mean + pi.stddev * noise
             log_prob = pi.log_prob(actions).sum(-1)
             value = model.value(nobs)
+            expert_actions = self.expert_actions(obs) if self.expert is not None else None
             next_obs, reward, term, trunc, info = self.env.step(actions.clamp(-1.0, 1.0).cpu().numpy())
             reward = np.asarray(reward, dtype=np.float64)
             self.ep_return += reward
@@ -156,7 +199,7 @@ class PPORunner:
                 v_final = model.value(model.normalize(final))
                 r = r + pcfg.gamma * v_final * torch.from_numpy(trunc & ~term).to(self.device, torch.float32)
             self.storage.add(obs, actions, log_prob, value, r, torch.from_numpy(done).to(self.device, torch.float32),
-                             pi.mean, pi.stddev)
+                             pi.mean, pi.stddev, expert_actions=expert_actions)
             if done.any():
                 fi = info["final_info"]
                 finished["success"].append(fi["is_success"][done])
@@ -181,7 +224,7 @@ class PPORunner:
         t0 = time.perf_counter()
         fin = self.rollout()
         t1 = time.perf_counter()
-        stats = self.ppo.update(self.storage, self.torch_gen)
+        stats = self.ppo.update(self.storage, self.torch_gen, bc_coef=self.bc_coef())
         if self.dist.world_size > 1:
             self.check_ranks_in_sync()
         t2 = time.perf_counter()
@@ -203,7 +246,7 @@ class PPORunner:
             episodes=int(len(fin["success"])),
             mean_return=float(fin["return"].mean()) if len(fin["return"]) else float("nan"),
             success_rate=float(fin["success"].mean()) if len(fin["success"]) else float("nan"),
-            success_rate_at_level=rate_at_level, promoted=bool(promoted),
+            success_rate_at_level=rate_at_level, promoted=bool(promoted), bc_coef=self.bc_coef(),
             mean_step_reward=fin["step_reward"],
         )
         for lv in range(len(self.env.cfg.levels)):

@@ -26,7 +26,8 @@ def compute_gae(rewards: Tensor, values: Tensor, dones: Tensor, last_value: Tens
 
 
 class RolloutStorage:
-    def __init__(self, num_steps: int, num_envs: int, obs_dim: int, action_dim: int, device) -> None:
+    def __init__(self, num_steps: int, num_envs: int, obs_dim: int, action_dim: int, device,
+                 expert_actions: bool = False) -> None:
         self.T, self.N = num_steps, num_envs
         z = lambda *shape: torch.zeros(*shape, device=device)  # noqa: E731
         self.obs = z(num_steps, num_envs, obs_dim)
@@ -39,12 +40,16 @@ class RolloutStorage:
         self.sigma = z(num_steps, num_envs, action_dim)
         self.advantages = z(num_steps, num_envs)
         self.returns = z(num_steps, num_envs)
+        #: Actions of a scripted expert on the same observations (auxiliary BC), if enabled.
+        self.expert_actions = z(num_steps, num_envs, action_dim) if expert_actions else None
         self.step = 0
 
-    def add(self, obs, actions, log_probs, values, rewards, dones, mu, sigma) -> None:
+    def add(self, obs, actions, log_probs, values, rewards, dones, mu, sigma, expert_actions=None) -> None:
         t = self.step
         self.obs[t], self.actions[t], self.log_probs[t], self.values[t] = obs, actions, log_probs, values
         self.rewards[t], self.dones[t], self.mu[t], self.sigma[t] = rewards, dones, mu, sigma
+        if self.expert_actions is not None:
+            self.expert_actions[t] = expert_actions
         self.step += 1
 
     def finish(self, last_value: Tensor, gamma: float, lam: float) -> None:
@@ -60,6 +65,8 @@ class RolloutStorage:
             "advantages": self.advantages.reshape(n), "returns": self.returns.reshape(n),
             "mu": self.mu.reshape(n, -1), "sigma": self.sigma.reshape(n, -1),
         }
+        if self.expert_actions is not None:
+            flat["expert_actions"] = self.expert_actions.reshape(n, -1)
         perm = torch.randperm(n, generator=generator).to(self.obs.device)
         size = n // num_mini_batches
         for k in range(num_mini_batches):

@@ -56,6 +56,13 @@ class TrainPPOConfig:
     num_threads: int | None = None
     progress_bar: bool = True
     log_freq: int = 10  # iterations between log lines
+    #: Auxiliary behaviour cloning (DAgger-style): a scripted expert (``stack_expert``) labels
+    #: every state of the rollouts and PPO's loss adds ``bc_coef * |mean action - expert|^2``,
+    #: decayed linearly to 0 over ``bc_decay_iterations`` (0: constant).  Off by default
+    #: (``expert: null``); configs/stack_blocks_ppo.yaml turns it on.
+    expert: str | None = None
+    bc_coef: float = 0.0
+    bc_decay_iterations: int = 0
 
     def validate(self) -> None:
         policy_path = parser.get_path_arg("policy")
@@ -74,6 +81,9 @@ class TrainPPOConfig:
             (self.target_success is None or 0 < self.target_success <= 1, "target_success must be in (0, 1]"),
             (self.num_envs * self.policy.num_steps_per_env >= self.policy.num_mini_batches,
              "num_envs * policy.num_steps_per_env must be >= policy.num_mini_batches"),
+            (self.bc_coef >= 0, f"bc_coef must be >= 0, got {self.bc_coef}"),
+            (self.bc_decay_iterations >= 0, f"bc_decay_iterations must be >= 0, got {self.bc_decay_iterations}"),
+            (self.expert is None or self.bc_coef > 0, "expert is set but bc_coef is 0: set bc_coef > 0 (or expert: null)"),
         ]
         for ok, msg in checks:
             if not ok:
@@ -92,10 +102,12 @@ class TrainPPOConfig:
         return ["policy"]
 
 
-def _make_env(cfg: TrainPPOConfig, num_envs: int, autoreset: bool = True):
+def _make_env(cfg: TrainPPOConfig, num_envs: int, autoreset: bool = True, evaluation: bool = False):
     import gymnasium as gym
 
     kwargs = {**cfg.env.gym_kwargs, "num_threads": cfg.num_threads, "autoreset": autoreset, "render_mode": None}
+    if evaluation and "intermediate_starts" in kwargs:  # evaluate from scratch, never mid-task
+        kwargs["intermediate_starts"] = False
     return gym.make_vec(cfg.env.gym_id, num_envs=num_envs, vectorization_mode="vector_entry_point", **kwargs)
 
 
@@ -126,7 +138,7 @@ def build(cfg: TrainPPOConfig):
         pcfg.output_features = {ACTION: features[ACTION]}
         policy = GraspPPOPolicy(pcfg)
     policy.to(pcfg.device).train()
-    eval_env = _make_env(cfg, cfg.eval_episodes, autoreset=False) if (dist_info.is_main and cfg.eval_freq) else None
+    eval_env = _make_env(cfg, cfg.eval_episodes, autoreset=False, evaluation=True) if (dist_info.is_main and cfg.eval_freq) else None
     runner = PPORunner(cfg, env, policy, eval_env=eval_env, dist_info=dist_info)
     runner._sync_parameters()
     return runner
