@@ -1,0 +1,467 @@
+"""Rollouts of any policy on the batched env, written as a LeRobotDataset v3 -- crash-safe.
+
+Episodes are recorded in *rounds*: every env of the batch runs one episode (seed ``seed +
+episode_index``, so an episode is reproducible on its own), then the round's episodes are
+committed together.  A commit never modifies the dataset that users see:
+
+1. the next version is prepared in a sibling staging folder ``.<name>.staging`` that shares the
+   committed data and video files through hard links (a resumed LeRobot writer always opens
+   *new* data, video and episode-metadata files, so shared files are never written) and holds its
+   own copy of the small ``meta/`` files;
+2. the round is written there with LeRobot's own writer and ``finalize()``d (parquet footers);
+3. the staging folder and the dataset folder are swapped in one atomic ``renameat2(EXCHANGE)``
+   (Linux >= 3.15; elsewhere two renames, and a crash between them is repaired on the next start).
+
+So a SIGKILL at any moment leaves either the previous or the next complete version: a dataset
+that loads, with every committed episode and no partial one.  ``resume=True`` drops the staging
+folder and continues from the committed episodes.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import errno
+import fcntl
+import json
+import logging
+import os
+import platform
+import shutil
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from lerobot_grasp.datasets.features import (
+    DONE,
+    INFO,
+    QPOS,
+    REWARD,
+    SUCCESS,
+    check_frame,
+    dataset_features,
+    info_names,
+)
+
+log = logging.getLogger("lerobot_grasp.record")
+os.environ.setdefault("SVT_LOG", "1")  # SVT-AV1 (LeRobot's video encoder): errors only, no banner per video
+
+SIDECAR = "meta/lerobot_grasp.json"
+#: Columns this recorder adds to LeRobot's per-episode metadata (``meta/episodes/*.parquet``).
+EPISODE_COLUMNS = ("success", "sum_reward", "curriculum_level", "seed")
+
+
+# ----------------------------------------------------------------------------- file-system helpers
+def _renameat2_exchange(a: Path, b: Path) -> bool:
+    """Atomically swap two paths (Linux ``renameat2(RENAME_EXCHANGE)``); False if unsupported."""
+    if platform.system() != "Linux":
+        return False
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        fn = libc.renameat2
+    except (OSError, AttributeError):
+        return False
+    at_fdcwd, rename_exchange = -100, 2
+    if fn(at_fdcwd, os.fsencode(a), at_fdcwd, os.fsencode(b), rename_exchange) == 0:
+        return True
+    err = ctypes.get_errno()
+    if err in (errno.ENOSYS, errno.EINVAL, errno.ENOTSUP):
+        return False
+    raise OSError(err, f"renameat2({a}, {b}) failed: {os.strerror(err)}")
+
+
+def _paths(root: Path) -> tuple[Path, Path, Path]:
+    """Staging folder, previous-version folder (non-atomic fallback only), lock file."""
+    return (root.parent / f".{root.name}.staging", root.parent / f".{root.name}.previous",
+            root.parent / f".{root.name}.lock")
+
+
+def swap_in(staging: Path, root: Path) -> None:
+    """Make ``staging`` the dataset at ``root`` atomically; the old version is deleted."""
+    if not root.exists():
+        os.rename(staging, root)
+        return
+    if _renameat2_exchange(staging, root):
+        shutil.rmtree(staging)  # now the old version
+        return
+    previous = _paths(root)[1]
+    shutil.rmtree(previous, ignore_errors=True)
+    os.rename(root, previous)  # a crash right here is repaired by recover()
+    os.rename(staging, root)
+    shutil.rmtree(previous)
+
+
+def recover(root: Path) -> None:
+    """Repair an interrupted commit and drop a half-written staging folder."""
+    staging, previous, _ = _paths(root)
+    if not root.exists() and previous.exists():
+        os.rename(previous, root)
+    shutil.rmtree(previous, ignore_errors=True)
+    shutil.rmtree(staging, ignore_errors=True)
+
+
+def fork(src: Path, dst: Path) -> None:
+    """``dst`` = ``src`` with data and videos hard-linked (copied across file systems) and meta copied."""
+    for path in sorted(src.rglob("*")):
+        rel = path.relative_to(src)
+        if rel.parts[0] == "images":  # LeRobot's per-episode PNG scratch (empty once encoded)
+            continue
+        target = dst / rel
+        if path.is_dir():
+            target.mkdir(parents=True, exist_ok=True)
+            continue
+        target.parent.mkdir(parents=True, exist_ok=True)
+        if rel.parts[0] in ("data", "videos"):
+            try:
+                os.link(path, target)
+                continue
+            except OSError:
+                pass
+        shutil.copy2(path, target)
+
+
+class RootLock:
+    """An exclusive lock on a dataset root (two recorders on one root would corrupt it)."""
+
+    def __init__(self, root: Path) -> None:
+        self.path = _paths(root)[2]
+        self.fd = None
+
+    def __enter__(self):
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self.fd = os.open(self.path, os.O_CREAT | os.O_RDWR, 0o644)
+        try:
+            fcntl.flock(self.fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            os.close(self.fd)
+            raise RuntimeError(f"another recorder is writing {self.path.parent} (lock {self.path})") from None
+        return self
+
+    def __exit__(self, *exc):
+        fcntl.flock(self.fd, fcntl.LOCK_UN)
+        os.close(self.fd)
+
+
+def write_json_atomic(path: Path, obj) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(obj, indent=1, default=str))
+    os.replace(tmp, path)
+
+
+# ----------------------------------------------------------------------------- recorder
+@dataclass
+class RecordSettings:
+    repo_id: str
+    root: Path
+    num_episodes: int
+    num_envs: int = 8
+    seed: int = 0
+    #: Curriculum level per episode, cycled (``episode_index % len``); None: the env config's level.
+    levels: list[int] | None = None
+    use_videos: bool = True
+    resume: bool = False
+    image_writer_threads: int = 4
+    #: Free-form provenance written to the sidecar and the dataset card (command, policy, ...).
+    provenance: dict = field(default_factory=dict)
+
+
+class EpisodeBuffer:
+    """Frames of the episodes running in the batch, per env."""
+
+    def __init__(self, n: int) -> None:
+        self.frames: list[list[dict]] = [[] for _ in range(n)]
+        self.done = np.zeros(n, dtype=bool)
+        self.sum_reward = np.zeros(n)
+        self.success = np.zeros(n, dtype=bool)
+
+
+def _frame(obs: dict, i: int, action, reward, done, success, info_vec, qpos, task: str) -> dict:
+    from lerobot.utils.constants import ACTION, OBS_ENV_STATE, OBS_IMAGES, OBS_STATE
+
+    f = {
+        OBS_STATE: obs["agent_pos"][i].astype(np.float32),
+        OBS_ENV_STATE: obs["environment_state"][i].astype(np.float32),
+        ACTION: action[i].astype(np.float32),
+        REWARD: np.asarray([reward[i]], dtype=np.float32),
+        DONE: np.asarray([done[i]], dtype=bool),
+        SUCCESS: np.asarray([success[i]], dtype=bool),
+        QPOS: qpos[i].astype(np.float64),
+        "task": task,
+    }
+    if info_vec is not None:
+        f[INFO] = info_vec[i]
+    for cam, img in obs.get("pixels", {}).items():
+        f[f"{OBS_IMAGES}.{cam}"] = img[i]
+    return f
+
+
+def make_env(env_cfg, num_envs: int, num_threads: int | None = None):
+    """The batched env of any lerobot_grasp task config, autoreset off (rounds of episodes)."""
+    import gymnasium as gym
+
+    import lerobot_grasp  # noqa: F401  (gym ids)
+
+    kwargs = {**env_cfg.gym_kwargs, "num_threads": num_threads, "autoreset": False, "render_mode": None}
+    env = gym.make_vec(env_cfg.gym_id, num_envs=num_envs, vectorization_mode="vector_entry_point", **kwargs)
+    return getattr(env, "unwrapped", env)
+
+
+class Recorder:
+    """Writes rounds of episodes of ``runner`` (``act(obs, task) -> actions``) on ``env``."""
+
+    def __init__(self, env, runner, settings: RecordSettings, env_cfg=None) -> None:
+        self.env, self.runner, self.s, self.env_cfg = env, runner, settings, env_cfg
+        self.root = Path(settings.root)
+        self.staging = _paths(self.root)[0]
+        self.ds = None
+        self.features = None
+        self.info_keys: list[str] | None = None
+
+    # ------------------------------------------------------------------ dataset versions
+    def _open(self, features: dict):
+        from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+        if self.root.exists():
+            fork(self.root, self.staging)
+            ds = LeRobotDataset.resume(self.s.repo_id, root=self.staging,
+                                       image_writer_threads=self.s.image_writer_threads)
+        else:
+            ds = LeRobotDataset.create(self.s.repo_id, fps=int(self.env.metadata["render_fps"]), features=features,
+                                       root=self.staging, robot_type="franka_panda", use_videos=self.s.use_videos,
+                                       image_writer_threads=self.s.image_writer_threads)
+        self._add_episode_columns(ds)
+        return ds
+
+    def _add_episode_columns(self, ds) -> None:
+        """Adds this recorder's columns to each episode's metadata row (LeRobot keeps extra keys)."""
+        meta = ds.meta
+        original = meta.save_episode
+        pending = self._pending = {}
+
+        def save_episode(episode_index, episode_length, episode_tasks, episode_stats, episode_metadata):
+            return original(episode_index, episode_length, episode_tasks, episode_stats,
+                            {**episode_metadata, **pending})
+
+        meta.save_episode = save_episode
+
+    def _commit(self, ds, stats: dict) -> None:
+        ds.finalize()
+        shutil.rmtree(self.staging / "images", ignore_errors=True)
+        committed = ds.meta.total_episodes
+        sidecar = self.staging / SIDECAR
+        side = json.loads(sidecar.read_text()) if sidecar.exists() else {}
+        side.update(self._sidecar(committed, stats))
+        write_json_atomic(sidecar, side)
+        write_dataset_card(self.staging, side, ds.meta)
+        swap_in(self.staging, self.root)
+
+    def _sidecar(self, committed: int, stats: dict) -> dict:
+        import lerobot
+        import mujoco
+
+        import lerobot_grasp
+
+        env_block = {}
+        if self.env_cfg is not None:
+            import draccus
+
+            env_block = {"type": self.env_cfg.type, **draccus.encode(self.env_cfg)}
+        return {
+            "format": "lerobot_grasp recording v1",
+            "env": env_block,
+            "gym_id": getattr(self.env_cfg, "gym_id", None),
+            "task_description": self.env.task_description,
+            "info_names": self.info_keys or [],
+            "episode_columns": list(EPISODE_COLUMNS),
+            "seed": self.s.seed,
+            "levels": self.s.levels,
+            "versions": {"lerobot_grasp": lerobot_grasp.__version__, "lerobot": lerobot.__version__,
+                         "mujoco": mujoco.__version__, "python": platform.python_version()},
+            "provenance": self.s.provenance,
+            "committed_episodes": committed,
+            "stats": stats,
+        }
+
+    # ------------------------------------------------------------------ main loop
+    def _level_of(self, episode: int) -> int:
+        if self.s.levels:
+            return int(self.s.levels[episode % len(self.s.levels)])
+        return int(self.env.default_level)
+
+    def run(self, progress: bool = True) -> dict:
+        """Record until the dataset holds ``num_episodes``; returns a summary."""
+        from tqdm.auto import tqdm
+
+        s = self.s
+        with RootLock(self.root):
+            recover(self.root)
+            if self.root.exists() and not s.resume:
+                raise FileExistsError(
+                    f"dataset root {self.root} already exists; pass --resume=true to add episodes to it, or choose "
+                    "a new --dataset.root"
+                )
+            done_eps = self._committed_episodes()
+            self._check_compatible()
+            stats = self._load_stats()
+            bar = tqdm(total=s.num_episodes, initial=min(done_eps, s.num_episodes), desc="record", unit="ep",
+                       disable=not progress, dynamic_ncols=True)
+            try:
+                while done_eps < s.num_episodes:
+                    n_take = min(self.env.num_envs, s.num_episodes - done_eps)
+                    rnd = self._rollout(done_eps)
+                    self._write_round(rnd, done_eps, n_take, stats)
+                    done_eps += n_take
+                    bar.update(n_take)
+                    bar.set_postfix_str(f"success {stats['successes']}/{stats['episodes']}")
+            finally:
+                bar.close()
+        return {"root": str(self.root), "episodes": done_eps, **stats}
+
+    def _committed_episodes(self) -> int:
+        if not self.root.exists():
+            return 0
+        info = json.loads((self.root / "meta" / "info.json").read_text())
+        return int(info["total_episodes"])
+
+    def _load_stats(self) -> dict:
+        side = self.root / SIDECAR
+        if side.exists():
+            return dict(json.loads(side.read_text()).get("stats", {"episodes": 0, "successes": 0}))
+        return {"episodes": 0, "successes": 0}
+
+    def _check_compatible(self) -> None:
+        """A resumed dataset must have been recorded from the same env spaces."""
+        if not self.root.exists():
+            return
+        info = json.loads((self.root / "meta" / "info.json").read_text())
+        side_path = self.root / SIDECAR
+        info_keys = json.loads(side_path.read_text()).get("info_names") if side_path.exists() else None
+        want = dataset_features(self.env, info_keys or [], self.s.use_videos)
+        from lerobot.utils.constants import DEFAULT_FEATURES
+
+        have = {k: v for k, v in info["features"].items() if k not in DEFAULT_FEATURES}
+        diff = sorted(k for k in set(want) | set(have)
+                      if k not in want or k not in have or tuple(want[k]["shape"]) != tuple(have[k]["shape"])
+                      or want[k]["dtype"] != have[k]["dtype"])
+        if diff:
+            raise ValueError(
+                f"cannot resume {self.root}: its features differ from this env's in {diff} (recorded with other "
+                "--env options, or with/without cameras); resume with the original options or record to a new root"
+            )
+        self.info_keys = info_keys
+
+    def _rollout(self, first_episode: int) -> dict:
+        env, n = self.env, self.env.num_envs
+        seeds = [self.s.seed + first_episode + i for i in range(n)]
+        levels = np.array([self._level_of(first_episode + i) for i in range(n)])
+        obs, _ = env.reset(seed=seeds, options={"curriculum_level": levels})
+        self.runner.reset()
+        buf = EpisodeBuffer(n)
+        task = env.task_description
+        for _ in range(env._max_episode_steps):
+            qpos = env.sim.qpos.copy()
+            action = np.clip(np.asarray(self.runner.act(obs, task), dtype=np.float64).reshape(n, -1), -1.0, 1.0)
+            next_obs, reward, term, trunc, info = env.step(action)
+            if self.info_keys is None:
+                self.info_keys = info_names(info)
+            info_vec = (np.stack([np.asarray(info[k], dtype=np.float32) for k in self.info_keys], axis=1)
+                        if self.info_keys else None)
+            done = term | trunc
+            success = np.asarray(info.get("is_success", np.zeros(n, bool)), dtype=bool)
+            for i in np.flatnonzero(~buf.done):
+                buf.frames[i].append(_frame(obs, i, action, reward, done, success, info_vec, qpos, task))
+            live = ~buf.done
+            buf.sum_reward[live] += reward[live]
+            buf.success[live] |= success[live]
+            buf.done |= done
+            obs = next_obs
+            if buf.done.all():
+                break
+        return {"buffer": buf, "seeds": seeds, "levels": levels}
+
+    def _write_round(self, rnd: dict, first_episode: int, n_take: int, stats: dict) -> None:
+        buf = rnd["buffer"]
+        features = dataset_features(self.env, self.info_keys or [], self.s.use_videos)
+        for i in range(n_take):  # validate the whole round before writing anything
+            check_frame(buf.frames[i][0], features)
+        ds = self._open(features)
+        try:
+            for i in range(n_take):
+                self._pending.clear()
+                self._pending.update({
+                    "success": bool(buf.success[i]), "sum_reward": float(buf.sum_reward[i]),
+                    "curriculum_level": int(rnd["levels"][i]), "seed": int(rnd["seeds"][i]),
+                })
+                for f in buf.frames[i]:
+                    ds.add_frame(f)
+                ds.save_episode()
+            stats["episodes"] = int(stats.get("episodes", 0)) + n_take
+            stats["successes"] = int(stats.get("successes", 0)) + int(buf.success[:n_take].sum())
+            per_level = stats.setdefault("per_level", {})
+            for i in range(n_take):
+                row = per_level.setdefault(str(int(rnd["levels"][i])), {"episodes": 0, "successes": 0})
+                row["episodes"] += 1
+                row["successes"] += int(buf.success[i])
+            stats["success_rate"] = stats["successes"] / max(1, stats["episodes"])
+            self._commit(ds, stats)
+        except BaseException:
+            ds.finalize()
+            shutil.rmtree(self.staging, ignore_errors=True)
+            raise
+
+
+# ----------------------------------------------------------------------------- dataset card
+def card_description(side: dict, meta=None) -> str:
+    st = side.get("stats", {})
+    prov = side.get("provenance", {})
+    env = side.get("env", {})
+    lines = [
+        f"Rollouts recorded with [lerobot-grasp](https://github.com/) (`lerobot-grasp-record`) in MuJoCo: "
+        f"task `{env.get('type', '?')}` ({side.get('gym_id')}), \"{side.get('task_description')}\".",
+        "",
+        f"- **Policy:** {prov.get('policy', '?')}",
+        f"- **Episodes:** {st.get('episodes', 0)}, success rate "
+        f"{100 * st.get('success_rate', 0):.1f}% ({st.get('successes', 0)} successes)",
+        f"- **Curriculum levels:** " + ", ".join(
+            f"level {lv}: {r['successes']}/{r['episodes']}" for lv, r in sorted(st.get("per_level", {}).items())),
+        f"- **Env:** action_mode `{env.get('action_mode')}`, obs_type `{env.get('obs_type')}`, "
+        f"image_size {env.get('image_size')}, fps {env.get('fps')}, episode_length {env.get('episode_length')}",
+        f"- **Versions:** " + ", ".join(f"{k} {v}" for k, v in side.get("versions", {}).items()),
+        f"- **Seeds:** episode `i` was played with seed `{side.get('seed')} + i` "
+        "(`env.reset(seed=...)` reproduces it)",
+        f"- **Command:** `{prov.get('command', '?')}`",
+        "",
+        "Per-episode `success`, `sum_reward`, `curriculum_level` and `seed` are columns of "
+        "`meta/episodes/`; `sim.qpos` (MuJoCo joint positions) drives `lerobot-grasp-replay`'s 3D scene; "
+        "`next.info` holds the reward terms and phase flags named in `meta/info.json`.",
+    ]
+    return "\n".join(lines)
+
+
+def write_dataset_card(root: Path, side: dict, meta) -> None:
+    """``README.md``: LeRobot's dataset card with the recording's provenance as its description."""
+    from lerobot.datasets.utils import create_lerobot_dataset_card
+
+    card = create_lerobot_dataset_card(
+        tags=["lerobot-grasp", "mujoco", "simulation", side.get("env", {}).get("type", "")],
+        dataset_info=meta.info, license="apache-2.0", repo_id=meta.repo_id,
+        dataset_description=card_description(side, meta),
+    )
+    tmp = root / "README.md.tmp"
+    tmp.write_text(str(card))
+    os.replace(tmp, root / "README.md")
+
+
+def command_line() -> str:
+    return " ".join([Path(sys.argv[0]).name, *sys.argv[1:]])
+
+
+def load_episode_table(root: Path):
+    """Per-episode metadata (LeRobot's columns + :data:`EPISODE_COLUMNS`) as a pandas DataFrame."""
+    import pandas as pd
+
+    files = sorted((Path(root) / "meta" / "episodes").rglob("*.parquet"))
+    return pd.concat([pd.read_parquet(f) for f in files], ignore_index=True).sort_values("episode_index")
+
+
