@@ -395,7 +395,7 @@ class Recorder:
                 })
                 for f in buf.frames[i]:
                     ds.add_frame(f)
-                ds.save_episode()
+                ds.save_episode(parallel_encoding=False)  # no fork() of a multi-threaded process
             stats["episodes"] = int(stats.get("episodes", 0)) + n_take
             stats["successes"] = int(stats.get("successes", 0)) + int(buf.success[:n_take].sum())
             per_level = stats.setdefault("per_level", {})
