@@ -66,7 +66,7 @@ def test_camera_recording_loads_with_features_and_episode_metadata(camera_datase
     assert f["observation.state"]["shape"] == (29,) and f["observation.environment_state"]["shape"] == (10,)
     assert f["observation.images.front"]["dtype"] == "video" and f["observation.images.wrist"]["shape"] == (32, 32, 3)
     assert f["action"]["shape"] == (8,) and f["next.success"]["dtype"] == "bool"
-    assert "reward_lift" in f["next.info"]["names"] and f["sim.qpos"]["dtype"] == "float64"
+    assert "reward_lift" in f["next.info"]["names"] and f["sim.qpos"]["dtype"] == "float32"
     item = ds[200]
     assert tuple(item["observation.images.front"].shape) == (3, 32, 32)
     assert item["task"] == "Grasp the red cube and lift it."

@@ -13,7 +13,7 @@ feature                          from                     dtype / shape
 ``next.done``                    terminated or truncated   bool ``(1,)``
 ``next.success``                 ``info["is_success"]``    bool ``(1,)``
 ``next.info``                    numeric per-env info      float32 ``(k,)``: reward terms, phase flags
-``sim.qpos``                     MuJoCo ``qpos``           float64 ``(nq,)``: the replay's 3D scene
+``sim.qpos``                     MuJoCo ``qpos``           float32 ``(nq,)``: the replay's 3D scene
 =============================== ======================= ==========================================
 
 ``sim.qpos`` and ``next.info`` are not policy inputs: LeRobot's training typing only takes
@@ -75,7 +75,7 @@ def dataset_features(env, info_keys: list[str], use_videos: bool = True) -> dict
     feats[SUCCESS] = {"dtype": "bool", "shape": (1,), "names": None}
     if info_keys:
         feats[INFO] = {"dtype": "float32", "shape": (len(info_keys),), "names": list(info_keys)}
-    feats[QPOS] = {"dtype": "float64", "shape": (env.model.nq,), "names": None}
+    feats[QPOS] = {"dtype": "float32", "shape": (env.model.nq,), "names": None}
     return feats
 
 

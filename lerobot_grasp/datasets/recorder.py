@@ -186,7 +186,7 @@ def _frame(obs: dict, i: int, action, reward, done, success, info_vec, qpos, tas
         REWARD: np.asarray([reward[i]], dtype=np.float32),
         DONE: np.asarray([done[i]], dtype=bool),
         SUCCESS: np.asarray([success[i]], dtype=bool),
-        QPOS: qpos[i].astype(np.float64),
+        QPOS: qpos[i].astype(np.float32),
         "task": task,
     }
     if info_vec is not None:
@@ -291,7 +291,10 @@ class Recorder:
 
     def run(self, progress: bool = True) -> dict:
         """Record until the dataset holds ``num_episodes``; returns a summary."""
+        import datasets
         from tqdm.auto import tqdm
+
+        datasets.disable_progress_bars()  # one bar per saved episode otherwise
 
         s = self.s
         with RootLock(self.root):
