@@ -1,2 +1,62 @@
-def main():
-    raise SystemExit("not yet")
+"""``lerobot-grasp-replay``: a recorded episode in Rerun (3D scene from the recorded states, videos, plots).
+
+    lerobot-grasp-replay --dataset.repo_id=lerobot-grasp/grasp_cube_expert_cams \\
+        --dataset.root=datasets/grasp_cube_expert_cams --episode_index=0 --output=outputs/ep0.rrd
+    rerun outputs/ep0.rrd                      # view it (viewer >= the writer's version, 0.33)
+    lerobot-grasp-replay --dataset.repo_id=user/name --episode_index=3   # from the Hub, opens the viewer
+"""
+
+import logging
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import draccus
+from lerobot.configs import parser
+
+
+@dataclass
+class ReplayDatasetConfig:
+    repo_id: str = "lerobot-grasp/grasp_cube_expert_cams"
+    #: Local dataset folder; without it the dataset is downloaded from the Hub by repo id.
+    root: Path | None = None
+
+
+@dataclass
+class ReplayConfig:
+    dataset: ReplayDatasetConfig = field(default_factory=ReplayDatasetConfig)
+    episode_index: int = 0
+    #: Write an .rrd file (headless); without it the Rerun viewer is spawned.
+    output: Path | None = None
+
+
+@parser.wrap()
+def replay_cli(cfg: ReplayConfig) -> dict:
+    from lerobot_grasp.viz.replay import replay_episode
+
+    if cfg.dataset.root is not None and not Path(cfg.dataset.root).exists():
+        raise FileNotFoundError(f"dataset.root {cfg.dataset.root} does not exist (leave it out to download "
+                                f"{cfg.dataset.repo_id} from the Hub)")
+    if cfg.output is not None and Path(cfg.output).suffix != ".rrd":
+        raise ValueError(f"--output must name an .rrd file, got {cfg.output}")
+    res = replay_episode(cfg.dataset.repo_id, cfg.dataset.root, cfg.episode_index, output=cfg.output,
+                         spawn=cfg.output is None)
+    where = res["output"] or "the Rerun viewer"
+    print(f"episode {cfg.episode_index} of {cfg.dataset.repo_id}: {res['frames']} frames, {res['bodies']} bodies, "
+          f"cameras {res['cameras']} -> {where}")
+    return res
+
+
+def main() -> None:
+    logging.basicConfig(level=logging.WARNING)
+    from lerobot_grasp.datasets.hub import HubError
+
+    try:
+        replay_cli()
+    except (ValueError, FileNotFoundError, HubError, draccus.utils.ParsingError) as exc:
+        from lerobot_grasp.scripts.train import root_cause
+
+        raise SystemExit(f"lerobot-grasp-replay: error: {root_cause(exc)}") from None
+
+
+if __name__ == "__main__":
+    main()

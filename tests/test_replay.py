@@ -1,0 +1,75 @@
+"""Rerun replay of recorded episodes (our CLI and LeRobot's lerobot-dataset-viz), read back from .rrd."""
+
+import collections
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+BIN = Path(sys.executable).parent
+REPO = Path(__file__).resolve().parents[1]
+SAMPLE = REPO / "datasets" / "grasp_cube_expert_cams"
+REPO_ID = "lerobot-grasp/grasp_cube_expert_cams"
+
+
+def rrd_rows(path: Path) -> tuple[dict[str, int], dict[str, set]]:
+    from rerun.experimental import RrdReader
+
+    rows, timelines = collections.Counter(), collections.defaultdict(set)
+    for chunk in RrdReader(str(path)).store().stream():
+        rows[chunk.entity_path] += chunk.num_rows
+        timelines[chunk.entity_path] |= set(chunk.timeline_names)
+    return rows, timelines
+
+
+def run(name, *args):
+    return subprocess.run([str(BIN / name), *args], capture_output=True, text=True, timeout=300, cwd=REPO,
+                          env=dict(os.environ, MUJOCO_GL="egl"))
+
+
+def test_replay_cli_writes_rrd_with_scene_videos_plots_and_markers(tmp_path):
+    out = tmp_path / "ep3.rrd"
+    proc = run("lerobot-grasp-replay", f"--dataset.repo_id={REPO_ID}", f"--dataset.root={SAMPLE}",
+               "--episode_index=3", f"--output={out}")
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert "125 frames" in proc.stdout
+    rows, timelines = rrd_rows(out)
+    n = 125
+    # 3D scene: every moving body of the Panda and the cube has one transform per frame, shapes are static
+    for body in ("link1", "link7", "hand", "left_finger", "right_finger", "cube"):
+        assert rows[f"/world/{body}"] == n and "frame" in timelines[f"/world/{body}"]
+    assert rows["/world/cube/cube"] >= 1 and timelines["/world/cube/cube"] == set()
+    assert rows["/world/world/table"] >= 1
+    # camera videos: the asset plus one frame reference per frame
+    for cam in ("front", "wrist"):
+        assert rows[f"/cameras/{cam}"] == n + 1
+    # plots
+    assert sum(1 for e in rows if e.startswith("/plots/action/")) == 8
+    assert rows["/plots/joints/joint1.pos"] == n and rows["/plots/joints/gripper.opening"] == n
+    for term in ("total", "approach", "grasp", "lift", "hold"):
+        assert rows[f"/plots/reward/{term}"] == n
+    assert rows["/plots/phase/is_success"] == n
+    # markers: grasped, lifted, held, success, end of episode (the expert succeeds in every demo)
+    assert rows["/events"] == 5
+    assert "time" in timelines["/plots/reward/total"]
+
+
+def test_replay_bad_episode_and_output_are_clear_errors(tmp_path):
+    proc = run("lerobot-grasp-replay", f"--dataset.repo_id={REPO_ID}", f"--dataset.root={SAMPLE}",
+               "--episode_index=99", f"--output={tmp_path / 'x.rrd'}")
+    assert proc.returncode != 0 and "episode_index 99 out of range" in proc.stderr
+    assert not list(tmp_path.iterdir())
+    proc = run("lerobot-grasp-replay", f"--dataset.repo_id={REPO_ID}", f"--dataset.root={tmp_path / 'nope'}",
+               f"--output={tmp_path / 'x.rrd'}")
+    assert proc.returncode != 0 and "does not exist" in proc.stderr
+
+
+def test_lerobot_dataset_viz_replays_our_dataset(tmp_path):
+    proc = run("lerobot-dataset-viz", "--repo-id", REPO_ID, "--root", str(SAMPLE), "--episode-index", "1",
+               "--save", "1", "--output-dir", str(tmp_path), "--num-workers", "0")
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    rrd = tmp_path / "lerobot-grasp_grasp_cube_expert_cams_episode_1.rrd"
+    rows, _ = rrd_rows(rrd)
+    assert rows["/observation.images.front"] == 125 and rows["/observation.images.wrist"] == 125
+    for entity in ("/action", "/state", "/next.reward", "/next.success", "/next.done"):  # observation.state -> /state
+        assert rows[entity] == 125
