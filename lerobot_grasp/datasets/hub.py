@@ -32,6 +32,7 @@ def endpoint() -> str:
 
 
 def _explain(exc: BaseException, what: str, retry: str) -> HubError:
+    exc = _hub_cause(exc)
     import httpx
     from huggingface_hub.errors import HfHubHTTPError, RepositoryNotFoundError
 
@@ -48,10 +49,35 @@ def _explain(exc: BaseException, what: str, retry: str) -> HubError:
 
 
 def _hub_errors():
+    """Exceptions a Hub call may end in (huggingface_hub wraps LFS upload errors in RuntimeError)."""
     import httpx
     from huggingface_hub.errors import HfHubHTTPError
 
-    return (HfHubHTTPError, httpx.HTTPError, OSError)
+    return (HfHubHTTPError, httpx.HTTPError, OSError, RuntimeError)
+
+
+def _hub_cause(exc: BaseException) -> BaseException:
+    """The HTTP or network error inside ``exc``'s cause chain (``exc`` itself if none)."""
+    import httpx
+    from huggingface_hub.errors import HfHubHTTPError
+
+    cur = exc
+    while cur is not None:
+        if isinstance(cur, (HfHubHTTPError, httpx.HTTPError, OSError)):
+            return cur
+        cur = cur.__cause__ or cur.__context__
+    return exc
+
+
+def probe(retry: str) -> None:
+    """Fail fast (one request, no back-off retries) when the endpoint cannot be reached at all."""
+    import httpx
+
+    try:
+        httpx.get(f"{endpoint()}/api/whoami-v2", timeout=10.0)
+    except httpx.TransportError as exc:
+        raise HubError(f"cannot reach the Hub at {endpoint()} ({type(exc).__name__}: {exc}); check the network or "
+                       f"HF_ENDPOINT. {retry}") from exc
 
 
 def check_complete_dataset(root: Path) -> dict:
@@ -70,13 +96,14 @@ def check_complete_dataset(root: Path) -> dict:
 def push_dataset(repo_id: str, root: Path, private: bool = False, branch: str | None = None) -> str:
     """Upload a local dataset; the ``v3.0`` tag is created last (the 'complete' mark)."""
     from huggingface_hub import HfApi
-    from lerobot.datasets.utils import CODEBASE_VERSION
+    from lerobot.datasets.dataset_metadata import CODEBASE_VERSION
 
     root = Path(root)
     check_complete_dataset(root)
     api = HfApi()
     retry = (f"The local dataset at {root} is unchanged; rerun the push (lerobot-grasp-push --path={root} "
              f"--repo_id={repo_id} --repo_type=dataset) to complete it.")
+    probe(retry)
     try:
         api.create_repo(repo_id, repo_type="dataset", private=private, exist_ok=True)
         if branch:
@@ -96,25 +123,31 @@ def push_dataset(repo_id: str, root: Path, private: bool = False, branch: str | 
 
 
 def push_policy(path: Path, repo_id: str, private: bool = False, card: str | None = None) -> str:
-    """Upload a pretrained policy dir (config, safetensors weights, processors, model card)."""
-    from huggingface_hub import HfApi
+    """Upload a pretrained policy dir (config, safetensors weights, processors) and its model card.
+
+    One commit: the dir's own ``README.md`` if it has one, else ``card`` (or :func:`policy_card`).
+    The local dir is not modified.
+    """
+    from huggingface_hub import CommitOperationAdd, HfApi
 
     path = Path(path)
     for needed in ("config.json", "model.safetensors"):
         if not (path / needed).exists():
             raise FileNotFoundError(f"{path} is not a pretrained policy dir (no {needed})")
-    if card is not None:
-        tmp = path / "README.md.tmp"
-        tmp.write_text(card)
-        tmp.replace(path / "README.md")
+    files = sorted(p for p in path.iterdir() if p.is_file() and p.suffix in (".json", ".safetensors", ".png", ".md"))
+    ops = [CommitOperationAdd(path_in_repo=p.name, path_or_fileobj=str(p)) for p in files]
+    if not (path / "README.md").exists():
+        ops.append(CommitOperationAdd(path_in_repo="README.md",
+                                      path_or_fileobj=(card or policy_card(path, repo_id)).encode()))
     api = HfApi()
+    retry = f"Rerun the push to complete it ({path} is unchanged)."
+    probe(retry)
     try:
         api.create_repo(repo_id, repo_type="model", private=private, exist_ok=True)
-        api.upload_folder(repo_id=repo_id, folder_path=path, repo_type="model",
-                          allow_patterns=["*.json", "*.safetensors", "README.md", "*.png"],
+        api.create_commit(repo_id=repo_id, repo_type="model", operations=ops,
                           commit_message=f"lerobot-grasp: policy {path.name}")
     except _hub_errors() as exc:
-        raise _explain(exc, f"pushing policy {repo_id}", f"Rerun the push to complete it ({path} is unchanged).") from exc
+        raise _explain(exc, f"pushing policy {repo_id}", retry) from exc
     url = f"{endpoint()}/{repo_id}"
     log.info("pushed policy to %s", url)
     return url

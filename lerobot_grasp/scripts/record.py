@@ -137,7 +137,8 @@ def main() -> None:
     except (ValueError, FileExistsError, FileNotFoundError, RuntimeError, HubError, draccus.utils.ParsingError) as exc:
         from lerobot_grasp.scripts.train import root_cause
 
-        raise SystemExit(f"lerobot-grasp-record: error: {root_cause(exc)}") from None
+        exc = exc if isinstance(exc, HubError) else root_cause(exc)
+        raise SystemExit(f"lerobot-grasp-record: error: {exc}") from None
 
 
 if __name__ == "__main__":

@@ -1,0 +1,146 @@
+"""Hub push and pull through the real huggingface_hub client and the real LeRobot loaders.
+
+The server is tests/hub_server.py (started by conftest on 127.0.0.1; HF_ENDPOINT points to it): a
+local re-implementation of the Hub protocol, not the production Hub.  The contract test pins the
+response shapes the client relies on, so a client upgrade that changes them fails here first.
+"""
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from conftest import HUB
+
+BIN = Path(sys.executable).parent
+REPO = Path(__file__).resolve().parents[1]
+STATE = REPO / "datasets" / "grasp_cube_expert_state"
+CAMS = REPO / "datasets" / "grasp_cube_expert_cams"
+PPO = REPO / "policies" / "grasp_cube_ppo"
+
+
+def run(name, *args, env=None, timeout=300):
+    return subprocess.run([str(BIN / name), *args], capture_output=True, text=True, timeout=timeout, cwd=REPO,
+                          env=dict(os.environ, MUJOCO_GL="egl", **(env or {})))
+
+
+def test_hub_protocol_contract(tmp_path):
+    from huggingface_hub import HfApi, hf_hub_download, snapshot_download
+
+    api = HfApi()
+    assert api.whoami()["name"] == "tester"
+    api.create_repo("contract/model", exist_ok=True)
+    api.create_repo("contract/model", exist_ok=True)  # 409 -> exist_ok
+    (tmp_path / "up").mkdir()
+    (tmp_path / "up" / "a.json").write_text('{"x": 1}')
+    (tmp_path / "up" / "w.safetensors").write_bytes(os.urandom(70_000))  # LFS path
+    info = api.upload_folder(repo_id="contract/model", folder_path=tmp_path / "up")
+    repo = api.repo_info("contract/model")
+    assert repo.sha == info.oid and {s.rfilename for s in repo.siblings} >= {"a.json", "w.safetensors"}
+    api.create_tag("contract/model", tag="v1")
+    refs = api.list_repo_refs("contract/model")
+    assert [t.name for t in refs.tags] == ["v1"] and refs.tags[0].target_commit == info.oid
+    tree = {f.path: f for f in api.list_repo_tree("contract/model", recursive=True)}
+    assert tree["w.safetensors"].lfs is not None and tree["a.json"].lfs is None
+    got = hf_hub_download("contract/model", "w.safetensors", revision="v1", cache_dir=tmp_path / "c")
+    assert Path(got).read_bytes() == (tmp_path / "up" / "w.safetensors").read_bytes()
+    snap = snapshot_download("contract/model", local_dir=tmp_path / "snap")
+    assert json.loads((Path(snap) / "a.json").read_text()) == {"x": 1}
+
+
+def _frames_equal(a, b, idx):
+    for key in ("observation.state", "action", "next.reward", "sim.qpos"):
+        np.testing.assert_array_equal(a[idx][key].numpy(), b[idx][key].numpy())
+
+
+def test_dataset_push_and_load_by_repo_id(tmp_path):
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    from lerobot_grasp.datasets.hub import push_dataset
+    from lerobot_grasp.datasets.recorder import load_episode_table
+
+    url = push_dataset("tester/grasp_state", STATE)
+    assert url.endswith("/datasets/tester/grasp_state")
+    pulled = LeRobotDataset("tester/grasp_state", root=tmp_path / "pulled")
+    local = LeRobotDataset("lerobot-grasp/grasp_cube_expert_state", root=STATE)
+    assert pulled.num_episodes == local.num_episodes and pulled.num_frames == local.num_frames
+    for idx in (0, 1234, local.num_frames - 1):
+        _frames_equal(pulled, local, idx)
+    assert load_episode_table(tmp_path / "pulled")["seed"].tolist() == list(range(local.num_episodes))
+    card = (tmp_path / "pulled" / "README.md").read_text()
+    assert "lerobot-grasp-record" in card and "success rate" in card
+
+
+def test_push_failing_midway_is_reported_and_a_retry_completes(tmp_path):
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    from lerobot_grasp.datasets.hub import HubError, push_dataset
+
+    src = tmp_path / "src"
+    shutil.copytree(CAMS, src)  # not pushed by another test: its LFS objects are new to the server
+    HUB.hub.fail["lfs_put"] = 2  # the storage backend fails after the upload has started
+    with pytest.raises(HubError) as err:
+        push_dataset("tester/flaky", src)
+    msg = str(err.value)
+    assert "pushing dataset tester/flaky failed" in msg and "HTTP 507" in msg and "rerun the push" in msg
+    HUB.hub.fail.clear()
+    repo = HUB.hub.repos[("dataset", "tester/flaky")]
+    assert "v3.0" not in repo.tags  # nothing claims to be a complete dataset
+    assert all("meta/info.json" not in files for _, files, _ in repo.commits)
+    with pytest.raises(Exception, match="(?i)tag|version|revision"):
+        LeRobotDataset("tester/flaky", root=tmp_path / "too_early")
+    push_dataset("tester/flaky", src)  # the retry
+    assert "v3.0" in repo.tags
+    ds = LeRobotDataset("tester/flaky", root=tmp_path / "pulled", video_backend="pyav")
+    assert ds.num_episodes == json.loads((src / "meta" / "info.json").read_text())["total_episodes"]
+    assert tuple(ds[130]["observation.images.front"].shape) == (3, 96, 96)  # videos came through
+
+
+def test_unreachable_hub_is_a_clear_error_and_local_data_is_kept(tmp_path):
+    src = tmp_path / "src"
+    shutil.copytree(STATE, src)
+    before = sorted(p.relative_to(src) for p in src.rglob("*"))
+    proc = run("lerobot-grasp-push", f"--path={src}", "--repo_id=tester/nowhere",
+               env={"HF_ENDPOINT": "http://127.0.0.1:9"})  # nothing listens on port 9
+    assert proc.returncode != 0
+    assert "cannot reach the Hub at http://127.0.0.1:9" in proc.stderr and "unchanged" in proc.stderr
+    assert "hf_test_token" not in proc.stderr + proc.stdout  # tokens never logged
+    assert sorted(p.relative_to(src) for p in src.rglob("*")) == before
+
+
+def test_policy_push_with_card_then_lerobot_eval_by_repo_id(tmp_path):
+    proc = run("lerobot-grasp-push", f"--path={PPO}", "--repo_id=tester/grasp_ppo")
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    files = HUB.hub.repos[("model", "tester/grasp_ppo")].commits[-1][1]
+    for name in ("config.json", "model.safetensors", "policy_preprocessor.json", "policy_postprocessor.json", "README.md"):
+        assert name in files
+    out = tmp_path / "eval"
+    proc = run("lerobot-eval", "--policy.path=tester/grasp_ppo", "--env.type=grasp_cube",
+               "--env.action_mode=ee_delta_pos_yaw", "--eval.n_episodes=2", "--eval.batch_size=2",
+               "--env.render_height=64", "--env.render_width=64", f"--output_dir={out}")
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert json.loads((out / "eval_info.json").read_text())["overall"]["n_episodes"] == 2
+
+
+def test_generated_model_card_carries_metrics_curriculum_env_and_command(tmp_path):
+    from huggingface_hub import ModelCard
+
+    from lerobot_grasp.datasets.hub import policy_card, push_policy
+
+    pol = tmp_path / "pol"
+    shutil.copytree(PPO, pol)
+    (pol / "README.md").unlink()
+    card = policy_card(pol, "tester/ppo_card", command="lerobot-grasp-train --config_path=configs/grasp_cube_ppo.yaml")
+    for text in ("level3", "success", "curriculum", "success_threshold", "ee_delta_pos_yaw", "lerobot_grasp 0.1.0",
+                 "lerobot-grasp-train --config_path=configs/grasp_cube_ppo.yaml", "lerobot-eval --policy.path=tester/ppo_card"):
+        assert text in card, text
+    assert ModelCard(card).data.library_name == "lerobot"
+    push_policy(pol, "tester/ppo_card", card=card)
+    assert not (pol / "README.md").exists()  # the local dir is not modified
+    files = HUB.hub.repos[("model", "tester/ppo_card")].commits[-1][1]
+    assert files["README.md"].decode() == card
