@@ -78,6 +78,8 @@ class TrainPPOConfig:
         for ok, msg in checks:
             if not ok:
                 raise ValueError(msg)
+        if self.policy.push_to_hub and not self.policy.repo_id:
+            raise ValueError("--policy.push_to_hub=true needs --policy.repo_id=user/name")
         if self.env.vectorization != "batched":
             raise ValueError("lerobot-grasp-train needs env.vectorization=batched")
         if self.output_dir is None:
@@ -218,6 +220,13 @@ def train(cfg: TrainPPOConfig) -> Path:
                    "best_eval_success": runner.best_eval, "reached_target_at": runner.reached_target_at}
         (out / "train_summary.json").write_text(json.dumps(summary, indent=1))
         log.info("training stopped (%s): %s", stop_reason, summary)
+        if cfg.policy.push_to_hub:  # --policy.push_to_hub=true --policy.repo_id=user/name
+            from lerobot_grasp.datasets.hub import policy_card, push_policy
+            from lerobot_grasp.datasets.recorder import command_line
+
+            pretrained = (out / "checkpoints" / "last" / "pretrained_model").resolve()
+            card = policy_card(pretrained, cfg.policy.repo_id, command=command_line())
+            log.info("pushed to %s", push_policy(pretrained, cfg.policy.repo_id, private=bool(cfg.policy.private), card=card))
     return out / "checkpoints" / "last"
 
 
@@ -243,8 +252,12 @@ def train_cli(cfg: TrainPPOConfig) -> None:
 def main() -> None:
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(message)s")
     logging.getLogger("lerobot_grasp").setLevel(logging.INFO)
+    from lerobot_grasp.datasets.hub import HubError
+
     try:
         train_cli()
+    except HubError as exc:
+        raise SystemExit(f"lerobot-grasp-train: error: {exc}") from None
     except (ValueError, FileExistsError, FileNotFoundError, draccus.utils.ParsingError) as exc:
         raise SystemExit(f"lerobot-grasp-train: error: {root_cause(exc)}") from None
 

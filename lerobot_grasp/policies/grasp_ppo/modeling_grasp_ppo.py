@@ -123,6 +123,10 @@ class GraspPPOPolicy(PreTrainedPolicy):
     def forward(self, batch: dict[str, Tensor]) -> tuple[Tensor, dict]:
         """Behaviour cloning: negative log-likelihood of the dataset actions under the actor."""
         obs = self.flat_obs(batch)
+        if self.training and isinstance(self.model.obs_norm, RunningNorm):
+            # The demos' statistics, as PPO's rollouts would fold in: a PPO fine-tune then starts from
+            # the normaliser the cloned actor was trained with.
+            self.model.obs_norm.update(obs)
         target = batch[ACTION].float()
         if target.ndim == 3:  # (B, 1, A) chunks of length 1
             target = target[:, 0]

@@ -1,0 +1,71 @@
+"""lerobot-train (LeRobot's own CLI) with our configs on the shipped demonstrations, tiny sizes."""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+BIN = Path(sys.executable).parent
+REPO = Path(__file__).resolve().parents[1]
+
+
+def lerobot_train(*args, timeout=600):
+    return subprocess.run([str(BIN / "lerobot-train"), *args], capture_output=True, text=True, timeout=timeout,
+                          cwd=REPO, env=dict(os.environ, MUJOCO_GL="egl"))
+
+
+def _eval_ran(out: Path, step: int) -> None:
+    videos = sorted((out / "eval" / f"videos_step_{step:06d}").rglob("*.mp4"))
+    assert videos, f"no env evaluation at step {step} in {out}"
+
+
+def test_act_config_trains_on_image_demos_and_evaluates_in_grasp_cube(tmp_path):
+    out = tmp_path / "act"
+    proc = lerobot_train(
+        "--config_path=configs/act_grasp_cube.yaml", "--steps=2", "--batch_size=2", "--env_eval_freq=2",
+        "--save_freq=2", "--eval.n_episodes=1", "--eval.batch_size=1", "--num_workers=0", "--log_freq=1",
+        "--policy.device=cpu", "--policy.dim_model=32", "--policy.dim_feedforward=64", "--policy.n_heads=2",
+        "--policy.n_encoder_layers=1", "--policy.chunk_size=10", "--policy.n_action_steps=10",
+        "--env.episode_length=20", "--env.render_height=48", "--env.render_width=64", f"--output_dir={out}",
+    )
+    assert proc.returncode == 0, proc.stderr[-4000:]
+    pretrained = out / "checkpoints" / "last" / "pretrained_model"
+    cfg = json.loads((pretrained / "config.json").read_text())
+    assert cfg["type"] == "act"
+    assert set(cfg["input_features"]) == {"observation.state", "observation.environment_state",
+                                          "observation.images.front", "observation.images.wrist"}
+    assert cfg["input_features"]["observation.images.front"]["shape"] == [3, 96, 96]
+    _eval_ran(out, 2)
+
+
+def test_grasp_ppo_bc_config_then_ppo_fine_tune_from_the_pretrained_dir(tmp_path):
+    out = tmp_path / "bc"
+    proc = lerobot_train(
+        "--config_path=configs/grasp_ppo_bc_grasp_cube.yaml", "--steps=30", "--env_eval_freq=30", "--save_freq=30",
+        "--eval.n_episodes=2", "--eval.batch_size=2", "--num_workers=0", "--log_freq=10",
+        "--env.render_height=48", "--env.render_width=64", f"--output_dir={out}",
+    )
+    assert proc.returncode == 0, proc.stderr[-4000:]
+    _eval_ran(out, 30)
+    pretrained = out / "checkpoints" / "last" / "pretrained_model"
+    # the BC'd actor starts a PPO run (lerobot-grasp-train --policy.path=...), in process
+    from lerobot.configs.policies import PreTrainedConfig
+    from safetensors.torch import load_file
+
+    import lerobot_grasp.plugin  # noqa: F401
+    from lerobot_grasp.envs.configs import GraspCubeEnv
+    from lerobot_grasp.scripts.train import TrainPPOConfig, train
+
+    weights = load_file(str(pretrained / "model.safetensors"))
+    assert 29 * 256 < weights["model.obs_norm.count"].item() <= 30 * 256  # BC folded the demo batches into the normaliser
+    policy = PreTrainedConfig.from_pretrained(str(pretrained))
+    policy.pretrained_path = pretrained
+    cfg = TrainPPOConfig(env=GraspCubeEnv(action_mode="joint_pos"), policy=policy, num_envs=8, max_iterations=1,
+                         eval_freq=0, output_dir=tmp_path / "ppo", progress_bar=False)
+    cfg.validate()
+    last = train(cfg)
+    tuned = load_file(str(last / "pretrained_model" / "model.safetensors"))
+    assert tuned["model.obs_norm.count"].item() > weights["model.obs_norm.count"].item()
+    assert not all((tuned[k] == weights[k]).all() for k in weights if k.startswith("model.actor"))
+
