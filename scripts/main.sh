@@ -2,7 +2,8 @@
 # The main job with embedded defaults (CPU only), into outputs/main/:
 #   1. the scripted expert on GraspCube level 3 through lerobot-eval, with rendered videos;
 #   2. PPO from scratch with configs/grasp_cube_ppo_cpu.yaml (512 envs) for MAIN_TRAIN_MINUTES (default 10);
-#   3. the trained policy evaluated per curriculum level with lerobot-grasp-eval (report + plot).
+#   3. the trained policy evaluated per curriculum level with lerobot-grasp-eval (report + plot);
+#   4. a few episodes of it recorded as a LeRobotDataset (both cameras) and one replayed to a Rerun .rrd.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/bootstrap.sh
@@ -12,18 +13,26 @@ MINUTES="${MAIN_TRAIN_MINUTES:-10}"
 rm -rf "$OUT"
 mkdir -p "$OUT"
 
-echo "== 1/3 scripted expert through lerobot-eval (level 3, 20 episodes, videos)"
+echo "== 1/4 scripted expert through lerobot-eval (level 3, 20 episodes, videos)"
 .venv/bin/lerobot-eval --env.type=grasp_cube --env.curriculum_level=3 --policy.type=grasp_expert \
   --eval.n_episodes=20 --eval.batch_size=10 --output_dir="$OUT/expert_eval" 2>&1 | tail -n 3
 
-echo "== 2/3 PPO from scratch, ${MINUTES} min on this machine's CPUs"
+echo "== 2/4 PPO from scratch, ${MINUTES} min on this machine's CPUs"
 .venv/bin/lerobot-grasp-train --config_path=configs/grasp_cube_ppo_cpu.yaml \
   --max_minutes="$MINUTES" --output_dir="$OUT/ppo"
 
-echo "== 3/3 evaluation of the trained policy per curriculum level"
+echo "== 3/4 evaluation of the trained policy per curriculum level"
 .venv/bin/lerobot-grasp-eval --policy.path="$OUT/ppo/checkpoints/last/pretrained_model" \
   --env.type=grasp_cube --env.action_mode=ee_delta_pos_yaw --suite=levels --n_episodes=50 \
   --output_dir="$OUT/ppo_eval" > /dev/null
+
+echo "== 4/4 rollouts as a LeRobot dataset + Rerun replay"
+.venv/bin/lerobot-grasp-record --policy.path="$OUT/ppo/checkpoints/last/pretrained_model" --env.type=grasp_cube \
+  --env.action_mode=ee_delta_pos_yaw --env.obs_type=pixels_state --env.image_size=64 --env.curriculum_level=1 \
+  --num_episodes=4 --num_envs=4 --dataset.repo_id=local/grasp_cube_ppo_rollouts --dataset.root="$OUT/dataset" \
+  --progress_bar=false
+.venv/bin/lerobot-grasp-replay --dataset.repo_id=local/grasp_cube_ppo_rollouts --dataset.root="$OUT/dataset" \
+  --episode_index=0 --output="$OUT/replay_episode0.rrd"
 
 .venv/bin/python - "$OUT" <<'PY'
 import json, sys, pathlib
@@ -38,4 +47,6 @@ for row in json.loads((out / "ppo_eval" / "eval_info.json").read_text())["suites
     print(f"  {row['condition']}: success {row['success_rate'] * 100:.0f}%  grasp {row['grasp_rate'] * 100:.0f}%"
           f"  lift {row['lift_rate'] * 100:.0f}%")
 print(f"report: {out / 'ppo_eval' / 'report.md'}")
+print(f"dataset: {out / 'dataset'} (LeRobotDataset v3; card {out / 'dataset' / 'README.md'}); "
+      f"replay: rerun {out / 'replay_episode0.rrd'}")
 PY
