@@ -114,8 +114,11 @@ def test_unreachable_hub_is_a_clear_error_and_local_data_is_kept(tmp_path):
 
 
 def test_policy_push_with_card_then_lerobot_eval_by_repo_id(tmp_path):
-    proc = run("lerobot-grasp-push", f"--path={PPO}", "--repo_id=tester/grasp_ppo")
-    assert proc.returncode == 0, proc.stderr[-3000:]
+    from lerobot_grasp.datasets.hub import push_policy, resolve_pretrained
+
+    push_policy(PPO, "tester/grasp_ppo")
+    local = resolve_pretrained("tester/grasp_ppo")  # what --policy.path=<repo_id> of our CLIs does
+    assert (local / "model.safetensors").read_bytes() == (PPO / "model.safetensors").read_bytes()
     files = HUB.hub.repos[("model", "tester/grasp_ppo")].commits[-1][1]
     for name in ("config.json", "model.safetensors", "policy_preprocessor.json", "policy_postprocessor.json", "README.md"):
         assert name in files
@@ -144,3 +147,16 @@ def test_generated_model_card_carries_metrics_curriculum_env_and_command(tmp_pat
     assert not (pol / "README.md").exists()  # the local dir is not modified
     files = HUB.hub.repos[("model", "tester/ppo_card")].commits[-1][1]
     assert files["README.md"].decode() == card
+
+
+def test_record_push_to_hub_then_replay_by_repo_id(tmp_path):
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    from test_recorder import record_in_process
+    from lerobot_grasp.viz.replay import replay_episode
+
+    summary = record_in_process(tmp_path / "rec", n=2, num_envs=2, push_to_hub=True, repo_id="tester/recorded")
+    assert summary["hub_url"].endswith("/datasets/tester/recorded")
+    assert LeRobotDataset("tester/recorded", root=tmp_path / "pulled").num_episodes == 2
+    res = replay_episode("tester/recorded", None, 1, output=tmp_path / "ep1.rrd")  # no root: from the Hub
+    assert res["frames"] == 125 and (tmp_path / "ep1.rrd").stat().st_size > 10_000

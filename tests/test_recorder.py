@@ -30,7 +30,8 @@ def load(root, repo_id="test/rec"):
     return LeRobotDataset(repo_id, root=root, video_backend="pyav")
 
 
-def record_in_process(root, n=2, num_envs=2, cameras=False, resume=False, level=0, policy="grasp_expert", **env_kw):
+def record_in_process(root, n=2, num_envs=2, cameras=False, resume=False, level=0, policy="grasp_expert",
+                      push_to_hub=False, repo_id="test/rec", **env_kw):
     """The CLI's code path without a new interpreter (LeRobot import costs ~10 s)."""
     from lerobot.configs.policies import PreTrainedConfig
 
@@ -42,8 +43,8 @@ def record_in_process(root, n=2, num_envs=2, cameras=False, resume=False, level=
         env=GraspCubeEnv(obs_type="pixels_state" if cameras else "state", image_size=32, curriculum_level=level,
                          **env_kw),
         policy=PreTrainedConfig.get_choice_class(policy)(device="cpu"),
-        dataset=DatasetRecordConfig(repo_id="test/rec", root=Path(root)),
-        num_episodes=n, num_envs=num_envs, resume=resume, progress_bar=False,
+        dataset=DatasetRecordConfig(repo_id=repo_id, root=Path(root)),
+        num_episodes=n, num_envs=num_envs, resume=resume, progress_bar=False, push_to_hub=push_to_hub,
     )
     return record(cfg)
 
@@ -135,13 +136,21 @@ def test_check_frame_names_the_bad_feature():
         check_frame({**good, "action": np.full(8, np.nan, np.float32)}, feats)
 
 
-def test_policy_env_mismatch_is_a_clear_cli_error(tmp_path):
+def test_policy_env_mismatch_is_a_clear_error(tmp_path):
+    from lerobot.configs.policies import PreTrainedConfig
+
+    from lerobot_grasp.envs.configs import GraspCubeEnv
+    from lerobot_grasp.scripts.record import DatasetRecordConfig, RecordConfig, record
+
+    policy = PreTrainedConfig.from_pretrained(str(REPO / "policies" / "grasp_cube_ppo"))
+    policy.pretrained_path = REPO / "policies" / "grasp_cube_ppo"
     root = tmp_path / "ds"
-    proc = run_cli("--policy.path=policies/grasp_cube_ppo", "--env.type=grasp_cube", "--env.action_mode=joint_pos",
-                   "--num_episodes=1", f"--dataset.root={root}", "--dataset.repo_id=test/rec")
-    assert proc.returncode != 0
-    err = proc.stderr
-    assert "does not match the env" in err and "action: policy (5,) vs env (8,)" in err and "--env.action_mode" in err
+    cfg = RecordConfig(env=GraspCubeEnv(action_mode="joint_pos"), policy=policy,
+                       dataset=DatasetRecordConfig(repo_id="test/rec", root=root), num_episodes=1, progress_bar=False)
+    with pytest.raises(ValueError) as err:
+        record(cfg)
+    msg = str(err.value)
+    assert "does not match the env" in msg and "action: policy (5,) vs env (8,)" in msg and "--env.action_mode" in msg
     assert not root.exists() and not (tmp_path / ".ds.staging").exists()
 
 

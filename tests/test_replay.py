@@ -54,14 +54,20 @@ def test_replay_cli_writes_rrd_with_scene_videos_plots_and_markers(tmp_path):
     assert "time" in timelines["/plots/reward/total"]
 
 
-def test_replay_bad_episode_and_output_are_clear_errors(tmp_path):
-    proc = run("lerobot-grasp-replay", f"--dataset.repo_id={REPO_ID}", f"--dataset.root={SAMPLE}",
-               "--episode_index=99", f"--output={tmp_path / 'x.rrd'}")
-    assert proc.returncode != 0 and "episode_index 99 out of range" in proc.stderr
-    assert not list(tmp_path.iterdir())
-    proc = run("lerobot-grasp-replay", f"--dataset.repo_id={REPO_ID}", f"--dataset.root={tmp_path / 'nope'}",
-               f"--output={tmp_path / 'x.rrd'}")
-    assert proc.returncode != 0 and "does not exist" in proc.stderr
+def test_replay_bad_input_is_a_clear_error_and_writes_nothing(tmp_path):
+    import pytest
+
+    from lerobot_grasp.viz.replay import replay_episode
+
+    with pytest.raises(ValueError, match=r"episode_index 99 out of range: the dataset has 12 episodes \(0..11\)"):
+        replay_episode(REPO_ID, SAMPLE, 99, output=tmp_path / "x.rrd")
+    state_only = REPO / "datasets" / "grasp_cube_expert_state"
+    out = tmp_path / "state.rrd"
+    res = replay_episode("lerobot-grasp/grasp_cube_expert_state", state_only, 5, output=out)  # no cameras: scene + plots
+    assert res["cameras"] == [] and res["frames"] == 125
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["state.rrd"]
+    rows, _ = rrd_rows(out)
+    assert rows["/world/cube"] == 125 and not any(e.startswith("/cameras") for e in rows)
 
 
 def test_lerobot_dataset_viz_replays_our_dataset(tmp_path):
