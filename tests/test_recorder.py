@@ -177,7 +177,11 @@ def test_sigkill_leaves_loadable_dataset_and_resume_completes(tmp_path):
     assert 4 <= n < 40 and n % 2 == 0  # whole rounds only
     assert ds.num_frames == 125 * n
     assert ds[ds.num_frames - 1]["episode_index"].item() == n - 1
-    # resume finishes the recording; seeds continue where the committed episodes stop
+    # resume finishes the recording; seeds continue where the committed episodes stop, and the
+    # committed files (hard-linked into each new version) are never rewritten
+    import hashlib
+
+    committed = {p: hashlib.sha256(p.read_bytes()).hexdigest() for p in (root / "data").rglob("*.parquet")}
     done = run_cli("--resume=true", *[a.replace("--num_episodes=40", f"--num_episodes={n + 2}") for a in args])
     assert done.returncode == 0, done.stderr[-3000:]
     ds = load(root)
@@ -186,3 +190,4 @@ def test_sigkill_leaves_loadable_dataset_and_resume_completes(tmp_path):
     assert table["seed"].tolist() == list(range(n + 2))
     assert table["dataset_from_index"].tolist() == [125 * i for i in range(n + 2)]
     assert table["success"].all()
+    assert {p: hashlib.sha256(p.read_bytes()).hexdigest() for p in committed} == committed
