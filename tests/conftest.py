@@ -13,6 +13,7 @@ os.environ.update({
     "HF_TOKEN": "hf_test_token_not_a_secret",
     "HF_HUB_DISABLE_XET": "1",
     "HF_HUB_DISABLE_TELEMETRY": "1",
+    "HF_HUB_DISABLE_PROGRESS_BARS": "1",
     "HF_HOME": tempfile.mkdtemp(prefix="lerobot_grasp_hf_home_"),
 })
 os.environ.pop("HF_HUB_OFFLINE", None)
