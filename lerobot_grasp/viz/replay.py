@@ -151,10 +151,9 @@ def blueprint(cameras: list[str]):
 
 def replay_episode(repo_id: str, root: Path | None, episode: int, output: Path | None = None,
                    spawn: bool = False) -> dict:
-    """Logs ``episode`` to ``output`` (.rrd) or a spawned viewer; returns counts of what was logged."""
+    """Logs ``episode`` to ``output`` (.rrd, written through a temporary file) or a spawned viewer."""
     import mujoco
     import rerun as rr
-    from lerobot.utils.constants import ACTION, OBS_STATE
 
     ds = load_dataset(repo_id, root)
     cols = episode_columns(ds, episode)
@@ -178,6 +177,24 @@ def replay_episode(repo_id: str, root: Path | None, episode: int, output: Path |
         rec.save(tmp, default_blueprint=bp)
     elif spawn:
         rec.spawn(default_blueprint=bp)
+    try:
+        counts = _log_episode(rec, ds, cols, model, data, episode, cameras)
+    except BaseException:
+        if output is not None:
+            rec.disconnect()
+            tmp.unlink(missing_ok=True)
+        raise
+    if output is not None:
+        rec.disconnect()
+        tmp.replace(output)
+    return {**counts, "cameras": cameras, "output": str(output) if output else None}
+
+
+def _log_episode(rec, ds, cols, model, data, episode: int, cameras: list[str]) -> dict:
+    import mujoco
+    import rerun as rr
+    from lerobot.utils.constants import ACTION, OBS_STATE
+
     bodies = _log_geometry(rec, model)
     body_names = {b: mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, b) or f"body{b}" for b in bodies}
     moving = [b for b in bodies if b != 0]
@@ -235,8 +252,4 @@ def replay_episode(repo_id: str, root: Path | None, episode: int, output: Path |
     rec.log("events", rr.TextLog(f"episode {episode} ends at frame {n - 1} "
                                  f"({'success' if 'is_success' in seen else 'no success'})", level="INFO"))
     rec.flush()
-    if output is not None:
-        rec.disconnect()
-        tmp.replace(output)
-    return {"frames": n, "bodies": len(moving), "cameras": cameras, "events": events + 1,
-            "output": str(output) if output else None}
+    return {"frames": n, "bodies": len(moving), "events": events + 1}
