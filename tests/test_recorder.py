@@ -181,7 +181,8 @@ def test_sigkill_leaves_loadable_dataset_and_resume_completes(tmp_path):
     # committed files (hard-linked into each new version) are never rewritten
     import hashlib
 
-    committed = {p: hashlib.sha256(p.read_bytes()).hexdigest() for p in (root / "data").rglob("*.parquet")}
+    committed = {p: hashlib.sha256(p.read_bytes()).hexdigest()
+                 for p in [*(root / "data").rglob("*.parquet"), *(root / "meta" / "episodes").rglob("*.parquet")]}
     done = run_cli("--resume=true", *[a.replace("--num_episodes=40", f"--num_episodes={n + 2}") for a in args])
     assert done.returncode == 0, done.stderr[-3000:]
     ds = load(root)

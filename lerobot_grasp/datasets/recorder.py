@@ -5,9 +5,9 @@ episode_index``, so an episode is reproducible on its own), then the round's epi
 committed together.  A commit never modifies the dataset that users see:
 
 1. the next version is prepared in a sibling staging folder ``.<name>.staging`` that shares the
-   committed data and video files through hard links (a resumed LeRobot writer always opens
-   *new* data, video and episode-metadata files, so shared files are never written) and holds its
-   own copy of the small ``meta/`` files;
+   committed data, video and episode-metadata files through hard links (a resumed LeRobot writer
+   always opens *new* ones, so shared files are never written) and holds its own copy of the
+   small files that are rewritten (``info.json``, ``stats.json``, ``tasks.parquet``, card, sidecar);
 2. the round is written there with LeRobot's own writer and ``finalize()``d (parquet footers);
 3. the staging folder and the dataset folder are swapped in one atomic ``renameat2(EXCHANGE)``
    (Linux >= 3.15; elsewhere two renames, and a crash between them is repaired on the next start).
@@ -102,7 +102,12 @@ def recover(root: Path) -> None:
 
 
 def fork(src: Path, dst: Path) -> None:
-    """``dst`` = ``src`` with data and videos hard-linked (copied across file systems) and meta copied."""
+    """``dst`` = ``src``: data, videos and episode metadata hard-linked (copied across file systems).
+
+    Those files are never rewritten (a resumed LeRobot writer opens new ones); the small files it
+    does rewrite in place (``info.json``, ``stats.json``, ``tasks.parquet``, our sidecar, the card)
+    are copied.
+    """
     for path in sorted(src.rglob("*")):
         rel = path.relative_to(src)
         if rel.parts[0] == "images":  # LeRobot's per-episode PNG scratch (empty once encoded)
@@ -112,7 +117,7 @@ def fork(src: Path, dst: Path) -> None:
             target.mkdir(parents=True, exist_ok=True)
             continue
         target.parent.mkdir(parents=True, exist_ok=True)
-        if rel.parts[0] in ("data", "videos"):
+        if rel.parts[0] in ("data", "videos") or rel.parts[:2] == ("meta", "episodes"):
             try:
                 os.link(path, target)
                 continue
