@@ -61,6 +61,7 @@ def test_grasp_ppo_bc_config_then_ppo_fine_tune_from_the_pretrained_dir(tmp_path
     assert 29 * 256 < weights["model.obs_norm.count"].item() <= 30 * 256  # BC folded the demo batches into the normaliser
     policy = PreTrainedConfig.from_pretrained(str(pretrained))
     policy.pretrained_path = pretrained
+    policy.push_to_hub, policy.repo_id = True, "tester/bc_then_ppo"  # --policy.push_to_hub / --policy.repo_id
     cfg = TrainPPOConfig(env=GraspCubeEnv(action_mode="joint_pos"), policy=policy, num_envs=8, max_iterations=1,
                          eval_freq=0, output_dir=tmp_path / "ppo", progress_bar=False)
     cfg.validate()
@@ -68,4 +69,10 @@ def test_grasp_ppo_bc_config_then_ppo_fine_tune_from_the_pretrained_dir(tmp_path
     tuned = load_file(str(last / "pretrained_model" / "model.safetensors"))
     assert tuned["model.obs_norm.count"].item() > weights["model.obs_norm.count"].item()
     assert not all((tuned[k] == weights[k]).all() for k in weights if k.startswith("model.actor"))
+    from conftest import HUB
+
+    files = HUB.hub.repos[("model", "tester/bc_then_ppo")].commits[-1][1]
+    assert {"config.json", "model.safetensors", "policy_preprocessor.json", "README.md"} <= set(files)
+    card = files["README.md"].decode()
+    assert "final curriculum level" in card and "## Produced by" in card and "joint_pos" in card
 
