@@ -164,6 +164,14 @@ def check_level(level, num_levels: int) -> None:
         )
 
 
+def object_observation(pos: np.ndarray, quat: np.ndarray, tcp: np.ndarray) -> np.ndarray:
+    """``environment_state`` from the cube pose (base frame, quat w x y z) and the TCP position.
+
+    Shared with the real-robot adapter (``lerobot_grasp.deploy.adapter``).
+    """
+    return np.concatenate([pos, quat_canonical(quat), pos - tcp], axis=1)
+
+
 # ----------------------------------------------------------------------------- the task
 
 _DISTRACTOR_SHAPES = [
@@ -354,9 +362,9 @@ class GraspCubeTask:
 
     def observe(self) -> np.ndarray:
         """``environment_state``: cube position, orientation (w >= 0) and position - TCP."""
-        pos = self.cube_pos()
-        quat = quat_canonical(self.sim.qpos[:, self.cube_qadr + 3 : self.cube_qadr + 7])
-        return np.concatenate([pos, quat, pos - self.ctl.tcp_pos()], axis=1)
+        return object_observation(
+            self.cube_pos(), self.sim.qpos[:, self.cube_qadr + 3 : self.cube_qadr + 7], self.ctl.tcp_pos()
+        )
 
     # ------------------------------------------------------------------ reward and success
     def pad_forces(self) -> np.ndarray:

@@ -1,0 +1,187 @@
+"""Sim-as-robot: GraspCube in MuJoCo speaking ROS 2 over DDS, for closed-loop rehearsals.
+
+The bridge is the robot: in real time at ``rate_hz`` (default 50 Hz) it publishes
+``sensor_msgs/JointState`` (arm + fingers, by name) and the cube's ``geometry_msgs/PoseStamped``
+in the base frame, stamped with the wall clock; waits up to ``command_wait`` of a period for the
+runner's ``JointTrajectory`` commands, writes them into the position servos' targets (as a
+ros2_control position interface would) and steps the physics for one period.  The env's own
+task code scores every 25 Hz control step (success, grasp...), so success here means exactly
+what it means in ``lerobot-eval``.
+
+Episodes: ``/lerobot_grasp/episode`` (``std_msgs/String``, JSON ``{"event": "start"|"end", ...}``)
+announces each reset, so a runner can start its controller state fresh (a real robot simply
+starts where it stands).
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from lerobot_grasp.deploy.adapter import AdapterConfig, TopicConfig
+from lerobot_grasp.deploy.commands import parse_positions
+from lerobot_grasp.deploy.ros2_types import Header, JointState, Point, Pose, PoseStamped, Quaternion, String, ns_to_stamp
+from lerobot_grasp.envs.tasks.grasp_cube import GraspCubeConfig, GraspCubeTask
+from lerobot_grasp.envs.vector_env import ManipulationVectorEnv
+
+EPISODE_TOPIC = "/lerobot_grasp/episode"
+log = logging.getLogger(__name__)
+
+
+def sim_state_messages(env: ManipulationVectorEnv, cfg: AdapterConfig, stamp_ns: int, i: int = 0):
+    """The ROS 2 messages a robot in env ``i``'s state would publish: ``[(topic, type, msg)]``."""
+    ctl, sim, task = env.controller, env.sim, env._task
+    q = sim.qpos[i, ctl.arm_qadr]
+    dq = sim.qvel[i, ctl.arm_dadr]
+    fq = sim.qpos[i, ctl.finger_qadr]
+    fdq = sim.qvel[i, ctl.finger_dadr]
+    a, lng = cfg.angle_scale, cfg.length_scale
+    header = Header(stamp=ns_to_stamp(stamp_ns), frame_id="")
+    js = JointState(
+        header=header,
+        name=list(cfg.robot.joint_names) + list(cfg.robot.finger_joint_names),
+        position=(q / a).tolist() + (fq / lng).tolist(),
+        velocity=(dq / a).tolist() + (fdq / lng).tolist(),
+        effort=[],
+    )
+    cp = task.cube_pos()[i] / lng
+    cq = sim.qpos[i, task.cube_qadr + 3 : task.cube_qadr + 7]
+    pose = PoseStamped(
+        header=Header(stamp=ns_to_stamp(stamp_ns), frame_id=cfg.robot.base_frame),
+        pose=Pose(Point(*map(float, cp)), Quaternion(x=float(cq[1]), y=float(cq[2]), z=float(cq[3]), w=float(cq[0]))),
+    )
+    return [
+        (cfg.joint_states.topic, cfg.joint_states.type, js),
+        (cfg.object_pose.topic, cfg.object_pose.type, pose),
+    ]
+
+
+@dataclass
+class EpisodeResult:
+    seed: int
+    success: bool
+    steps: int
+    commands: int
+    missed_ticks: int
+    round_trip_ms: list[float] = field(default_factory=list)
+
+
+class SimBridge:
+    def __init__(self, cfg: AdapterConfig, action_mode: str = "ee_delta_pos_yaw", curriculum_level: int = 3,
+                 rate_hz: float = 50.0, command_wait: float = 0.5, loopback: bool = True, dp=None) -> None:
+        from cyclonedds.core import InstanceState, ReadCondition, SampleState, ViewState, WaitSet
+        from cyclonedds.pub import DataWriter
+        from cyclonedds.sub import DataReader
+
+        from lerobot_grasp.deploy.sources import dds_topic, participant, ros_qos
+
+        self.cfg = cfg
+        task_cfg = GraspCubeConfig(action_mode=action_mode, curriculum_level=curriculum_level)
+        self.env = ManipulationVectorEnv(GraspCubeTask, task_cfg, num_envs=1, render_mode=None, num_threads=1, autoreset=False)
+        physics_dt = task_cfg.physics_dt
+        sub = 1.0 / (rate_hz * physics_dt)
+        per_step = task_cfg.frame_skip / sub
+        if abs(sub - round(sub)) > 1e-6 or abs(per_step - round(per_step)) > 1e-6:
+            raise ValueError(f"rate_hz={rate_hz}: the period must be a whole number of physics steps dividing the 25 Hz control step")
+        self.env.sim.frame_skip = int(round(sub))
+        self.ticks_per_step = int(round(per_step))
+        self.period = 1.0 / rate_hz
+        self.command_wait = command_wait * self.period
+        self.max_steps = task_cfg.max_episode_steps
+        self.dp = dp or participant(cfg.domain_id, loopback)
+        self.writers = {}
+        for tc in (cfg.joint_states, cfg.object_pose, TopicConfig(EPISODE_TOPIC, "std_msgs/msg/String")):
+            self.writers[tc.topic] = DataWriter(self.dp, dds_topic(self.dp, tc.topic, tc.type), qos=ros_qos(tc.qos))
+        c = cfg.commands
+        self.arm_reader = DataReader(self.dp, dds_topic(self.dp, c.arm.topic, c.arm.type), qos=ros_qos(c.arm.qos))
+        self.grip_reader = DataReader(self.dp, dds_topic(self.dp, c.gripper.topic, c.gripper.type), qos=ros_qos(c.gripper.qos))
+        self.waitset = WaitSet(self.dp)
+        self.waitset.attach(ReadCondition(self.arm_reader, SampleState.Any | ViewState.Any | InstanceState.Any))
+        self.bad_commands = 0
+
+    def wait_for_runner(self, timeout_s: float = 30.0) -> bool:
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            if (self.arm_reader.get_subscription_matched_status().current_count > 0
+                    and all(w.get_matched_subscriptions() for t, w in self.writers.items())):
+                return True
+            time.sleep(0.05)
+        return False
+
+    def _publish_state(self, stamp_ns: int) -> None:
+        for topic, _t, msg in sim_state_messages(self.env, self.cfg, stamp_ns):
+            self.writers[topic].write(msg)
+
+    def _announce(self, **payload) -> None:
+        self.writers[EPISODE_TOPIC].write(String(data=json.dumps(payload)))
+
+    def _apply_commands(self) -> int:
+        ctl, sim = self.env.controller, self.env.sim
+        n = 0
+        for msg in self.arm_reader.take(N=64):
+            try:
+                q = parse_positions(msg, self.cfg.robot.joint_names) * self.cfg.angle_scale
+            except ValueError as exc:
+                self.bad_commands += 1
+                log.warning("bridge: ignoring arm command: %s", exc)
+                continue
+            if np.all(np.isfinite(q)):
+                sim.ctrl[0, :7] = q
+                n += 1
+        for msg in self.grip_reader.take(N=64):
+            try:
+                f = parse_positions(msg, self.cfg.robot.finger_joint_names) * self.cfg.length_scale
+            except ValueError:
+                self.bad_commands += 1
+                continue
+            if np.all(np.isfinite(f)):
+                sim.ctrl[0, 7] = float(np.mean(f))
+        return n
+
+    def run_episode(self, seed: int, settle_s: float = 0.3) -> EpisodeResult:
+        env = self.env
+        env.reset(seed=[int(seed)])
+        self._announce(event="start", seed=int(seed))
+        time.sleep(settle_s)
+        for r in (self.arm_reader, self.grip_reader):  # drop commands of the previous episode
+            r.take(N=256)
+        success, commands, missed, rtt = False, 0, 0, []
+        t_next = time.perf_counter()
+        ticks = self.max_steps * self.ticks_per_step
+        for k in range(ticks):
+            t_pub = time.perf_counter()
+            self._publish_state(time.time_ns())
+            got = 0
+            deadline = t_pub + self.command_wait
+            while got == 0:
+                remaining = deadline - time.perf_counter()
+                if remaining <= 0:
+                    break
+                self.waitset.wait(int(remaining * 1e9))
+                got = self._apply_commands()
+            if got:
+                rtt.append((time.perf_counter() - t_pub) * 1e3)
+                commands += 1
+            else:
+                missed += 1
+            env.sim.step()
+            if (k + 1) % self.ticks_per_step == 0:
+                _r, info = env._task.evaluate()
+                success = bool(info["is_success"][0])
+                if env._task.terminated()[0]:
+                    break
+            t_next += self.period
+            delay = t_next - time.perf_counter()
+            if delay > 0:
+                time.sleep(delay)
+            else:
+                t_next = time.perf_counter()
+        self._announce(event="end", seed=int(seed), success=success)
+        return EpisodeResult(int(seed), success, (k + 1) // self.ticks_per_step, commands, missed, rtt)
+
+    def close(self) -> None:
+        self.env.close()

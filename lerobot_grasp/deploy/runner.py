@@ -1,0 +1,292 @@
+"""The deployment loop: observations in, policy, action -> joint targets, safety, commands out.
+
+Control rates.  The policy runs at the rate it was trained at (``control_freq`` in
+``export.json``, 25 Hz for GraspCube); the loop ticks at ``rate_hz`` (50 Hz default), which must
+be a whole multiple.  On a policy tick the action goes through the env's own
+:class:`~lerobot_grasp.envs.robot.PandaController` (IK on the measured joints, target lead and
+workspace limits, ``MAX_TARGET_LEAD``) exactly as in simulation; in between, ``mode="hold"``
+re-sends the target (what the simulated servos saw in training: a target held for one 25 Hz
+period) and ``mode="interpolate"`` moves linearly towards it (smoother on arms whose controller
+does not interpolate).  Every tick's command passes the :class:`SafetyFilter`.
+
+Ticks are triggered by each new ``joint_states`` message (``trigger="message"``, the default: the
+command answers the newest measurement) or by a timer (``trigger="timer"``).  Without fresh data
+for ``safety.watchdog_s`` the loop keeps ticking and the filter holds position.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from lerobot_grasp.deploy.adapter import AdapterConfig, AdapterError, ClockJumpError, ObservationAdapter
+from lerobot_grasp.deploy.commands import command_messages
+from lerobot_grasp.deploy.safety import SafetyFilter
+
+log = logging.getLogger(__name__)
+
+
+# ----------------------------------------------------------------------------- policies
+
+
+@dataclass
+class LoadedPolicy:
+    fn: object  # (state, env_state) -> action, numpy
+    input_features: dict[str, tuple]
+    action_dim: int
+    action_mode: str
+    control_freq: float
+    description: str
+
+
+def load_deploy_policy(path: str | Path, backend: str = "torchscript") -> LoadedPolicy:
+    """An export directory (``export.json``; backend torchscript|onnx) or a LeRobot pretrained dir."""
+    path = Path(path)
+    if (path / "export.json").is_file():
+        from lerobot_grasp.deploy.export import ExportedPolicy
+
+        pol = ExportedPolicy(path, backend)
+        meta = pol.meta
+        feats = {i["name"]: tuple(i["shape"]) for i in meta["inputs"]}
+        mode, freq = meta.get("action_mode"), meta.get("control_freq")
+        desc = f"{path} ({backend})"
+        fn = pol
+        adim = pol.action_dim
+    elif (path / "config.json").is_file():
+        import torch
+
+        from lerobot_grasp.deploy.export import load_policy
+
+        policy, env = load_policy(path)
+        feats = {k: tuple(v.shape) for k, v in policy.config.input_features.items()}
+        mode, freq = env.get("action_mode"), env.get("fps")
+        keys = policy.obs_keys
+
+        def fn(state, env_state):
+            batch = {keys[0]: torch.as_tensor(np.asarray(state, np.float32)[None]),
+                     keys[1]: torch.as_tensor(np.asarray(env_state, np.float32)[None])}
+            return policy.select_action(batch)[0].numpy()
+
+        desc = f"{path} (PyTorch)"
+        adim = policy.action_dim
+    else:
+        raise FileNotFoundError(f"{path}: neither an export directory (export.json) nor a LeRobot policy (config.json)")
+    if mode is None or freq is None:
+        raise ValueError(f"{path}: the action mode / control rate the policy was trained with is unknown (no train_config.json env)")
+    return LoadedPolicy(fn, feats, adim, mode, float(freq), desc)
+
+
+# ----------------------------------------------------------------------------- the loop
+
+
+@dataclass
+class Stats:
+    ticks: int = 0
+    policy_steps: int = 0
+    holds: int = 0
+    errors: dict[str, int] = field(default_factory=dict)
+    latencies_ms: list[float] = field(default_factory=list)
+
+    def error(self, exc: Exception) -> None:
+        key = str(exc).split("\n")[0][:160]
+        self.errors[key] = self.errors.get(key, 0) + 1
+
+    def latency_summary(self) -> dict:
+        if not self.latencies_ms:
+            return {"n": 0}
+        a = np.asarray(self.latencies_ms)
+        return {"n": int(a.size), "p50_ms": float(np.percentile(a, 50)), "p99_ms": float(np.percentile(a, 99)),
+                "max_ms": float(a.max()), "mean_ms": float(a.mean())}
+
+
+class DeployRunner:
+    def __init__(self, policy: LoadedPolicy, cfg: AdapterConfig, rate_hz: float = 50.0, mode: str = "hold") -> None:
+        if mode not in ("hold", "interpolate"):
+            raise ValueError(f"mode must be 'hold' or 'interpolate', got {mode!r}")
+        decim = rate_hz / policy.control_freq
+        if decim < 1 - 1e-9 or abs(decim - round(decim)) > 1e-6:
+            raise ValueError(
+                f"--rate_hz={rate_hz} must be a whole multiple of the policy's trained rate {policy.control_freq} Hz "
+                "(the policy must see observations at the rate it was trained at)"
+            )
+        self.policy, self.cfg, self.mode = policy, cfg, mode
+        self.rate_hz = rate_hz
+        self.decim = int(round(decim))
+        self.policy_dt = 1.0 / policy.control_freq
+        self.adapter = ObservationAdapter(cfg, policy.action_mode, control_dt=self.policy_dt)
+        self.adapter.check_policy(policy.input_features, policy.action_dim)
+        self.kin = self.adapter.kin
+        self.ctl = self.kin.controller
+        self.safety = SafetyFilter(cfg.safety, 1.0 / rate_hz)
+        self.stats = Stats()
+        self.start_new_episode()
+
+    def start_new_episode(self) -> None:
+        """Forget controller state; the next observation starts a fresh control episode."""
+        self._need_start = True
+        self._phase = 0
+        self._prev_target = None
+        self._target = None
+        self._gripper = None
+        self._last_fresh_ns = None
+        self._last_trigger_ns = None
+        self.last_action = None
+
+    def push(self, messages) -> bool:
+        """Feed ``(topic, msg, recv_ns)``; True when a new joint state arrived (a tick trigger)."""
+        trig = False
+        js = self.cfg.joint_states.topic
+        for topic, msg, recv_ns in messages:
+            try:
+                self.adapter.push(topic, msg, recv_ns)
+            except ClockJumpError as exc:
+                self.stats.error(exc)
+                log.error("%s", exc)
+                self.start_new_episode()
+                continue
+            trig |= topic == js
+        return trig
+
+    def tick(self, now_ns: int):
+        """One control tick: the command messages to send (None before the first observation)."""
+        self.stats.ticks += 1
+        obs = None
+        trigger = self.adapter.latest_trigger()
+        new = trigger is not None and trigger.stamp_ns != self._last_trigger_ns
+        if new:
+            try:
+                obs = self.adapter.observation(trigger, with_images=False)
+            except AdapterError as exc:
+                self.stats.error(exc)
+                obs = None
+            self._last_trigger_ns = trigger.stamp_ns
+        if obs is not None and (now_ns - obs.stamp_ns) <= self.cfg.safety.watchdog_s * 1e9:
+            self._last_fresh_ns = obs.stamp_ns
+        else:
+            obs = None
+        fresh = self._last_fresh_ns is not None and (now_ns - self._last_fresh_ns) <= self.cfg.safety.watchdog_s * 1e9
+        if self._need_start:
+            if obs is None:
+                return None
+            self.kin.reset_controller(obs.q, obs.fingers)
+            self.safety.start(obs.q, float(np.mean(obs.fingers)))
+            self._target = obs.q.copy()
+            self._prev_target = obs.q.copy()
+            self._gripper = float(np.mean(obs.fingers))
+            self._need_start = False
+            self._phase = 0
+        action = None
+        if obs is not None and self._phase % self.decim == 0:
+            action = np.asarray(self.policy.fn(obs.state, obs.env_state), dtype=float).reshape(-1)
+            if action.shape == (self.policy.action_dim,) and np.all(np.isfinite(action)):
+                action = np.clip(action, -1.0, 1.0)
+                self.ctl.apply(action[None])
+                self._prev_target = self._target
+                self._target = self.ctl.arm_target[0].copy()
+                self._gripper = float(self.ctl.gripper_target[0])
+                self.last_action = action
+                self.stats.policy_steps += 1
+            else:
+                self.stats.error(ValueError(f"policy output non-finite or wrong shape {action.shape}: holding"))
+                fresh = False
+        if obs is not None:
+            self._phase += 1
+        if self.mode == "interpolate" and self.decim > 1:
+            frac = min(1.0, ((self._phase - 1) % self.decim + 1) / self.decim)
+            arm = self._prev_target + frac * (self._target - self._prev_target)
+        else:
+            arm = self._target
+        arm_cmd, grip_cmd, held = self.safety(arm, self._gripper, fresh, None if obs is None else obs.q)
+        self.stats.holds += int(held)
+        return command_messages(self.cfg, arm_cmd, grip_cmd, 1.0 / self.rate_hz, action)
+
+    def stale_topics(self, now_ns: int) -> list[str]:
+        return self.adapter.stale_topics(now_ns)
+
+    def close(self) -> None:
+        self.adapter.close()
+
+
+# ----------------------------------------------------------------------------- drivers
+
+
+def run_recording(runner: DeployRunner, source, sink, progress: bool = True) -> dict:
+    """Replay a recording through the runner: one tick per ``joint_states`` message."""
+    from tqdm.auto import tqdm
+
+    bar = tqdm(desc="replay", unit="msg", disable=not progress)
+    for topic, msg, t_ns in source.messages():
+        t0 = time.perf_counter()
+        if runner.push([(topic, msg, t_ns)]):
+            cmds = runner.tick(t_ns)
+            if cmds is not None:
+                sink.send(cmds, t_ns)
+                runner.stats.latencies_ms.append((time.perf_counter() - t0) * 1e3)
+        bar.update(1)
+    bar.close()
+    return {"ticks": runner.stats.ticks, "policy_steps": runner.stats.policy_steps, "holds": runner.stats.holds,
+            "errors": runner.stats.errors, "latency": runner.stats.latency_summary(), "recording": source.report.summary()}
+
+
+def run_live(runner: DeployRunner, source, sink, duration_s: float | None = None, trigger: str = "message",
+             status_every_s: float = 1.0, episode_topic: str | None = None, max_episodes: int | None = None,
+             on_status=None) -> dict:
+    """Live loop over a polling source (DDS / rclpy) until ``duration_s`` or ``max_episodes`` ends."""
+    period = 1.0 / runner.rate_hz
+    t_start = time.monotonic()
+    next_status = t_start + status_every_s
+    next_timer = t_start
+    window: list[float] = []
+    window_ticks = 0
+    episodes_done = 0
+    while duration_s is None or time.monotonic() - t_start < duration_s:
+        timeout = period * (1.5 if trigger == "message" else 1.0)
+        if trigger == "timer":
+            timeout = max(0.0, next_timer - time.monotonic())
+        msgs = source.poll(timeout)
+        t0 = time.perf_counter()
+        if episode_topic is not None:
+            for topic, msg, _ in msgs:
+                if topic == episode_topic:
+                    event = json.loads(msg.data)
+                    if event.get("event") == "start":
+                        runner.start_new_episode()
+                        runner.adapter.reset()
+                    elif event.get("event") == "end":
+                        episodes_done += 1
+            msgs = [m for m in msgs if m[0] != episode_topic]
+            if max_episodes is not None and episodes_done >= max_episodes:
+                break
+        triggered = runner.push(msgs)
+        now = time.time_ns()
+        do_tick = triggered if trigger == "message" else time.monotonic() >= next_timer
+        if trigger == "message" and not msgs:
+            do_tick = True  # no data for 1.5 periods: watchdog tick
+        if do_tick:
+            if trigger == "timer":
+                next_timer += period
+            cmds = runner.tick(now)
+            if cmds is not None:
+                sink.send(cmds, now)
+                if triggered:
+                    dt = (time.perf_counter() - t0) * 1e3
+                    runner.stats.latencies_ms.append(dt)
+                    window.append(dt)
+                window_ticks += 1
+        if time.monotonic() >= next_status:
+            stale = runner.stale_topics(time.time_ns())
+            line = (f"rate {window_ticks / status_every_s:5.1f} Hz | obs->cmd p50 "
+                    f"{np.percentile(window, 50) if window else float('nan'):.3f} ms p99 "
+                    f"{np.percentile(window, 99) if window else float('nan'):.3f} ms | policy steps "
+                    f"{runner.stats.policy_steps} | holds {runner.stats.holds} | stale {stale or '-'}")
+            (on_status or log.info)(line)
+            window, window_ticks = [], 0
+            next_status += status_every_s
+    return {"ticks": runner.stats.ticks, "policy_steps": runner.stats.policy_steps, "holds": runner.stats.holds,
+            "errors": runner.stats.errors, "latency": runner.stats.latency_summary(), "episodes": episodes_done}

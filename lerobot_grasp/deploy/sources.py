@@ -1,0 +1,279 @@
+"""Where ROS 2 messages come from: one interface for recordings, live DDS and rclpy.
+
+* :class:`RecordingSource` -- ``.mcap`` (salvaging reader, :mod:`mcap_io`), rosbag2 folders and
+  ``.db3`` files (rosbags, Jazzy typestore for bags without definitions).  ``messages()`` yields
+  ``(topic, msg, log_time_ns)`` in recorded order.
+* :class:`DdsSource` -- live ROS 2 over DDS with the ``cyclonedds`` package, no ROS install:
+  ``rt/<topic>``, ``pkg::msg::dds_::Name_`` types, ROS QoS profiles, ``ROS_DOMAIN_ID``.
+  ``poll(timeout_s)`` returns what arrived; ``health()`` names topics with no publisher or with
+  incompatible QoS.
+* :class:`RclpySource` -- through ``rclpy`` when a ROS 2 install is sourced.
+
+Every source yields decoded messages read by attribute, what the adapter consumes.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from collections import deque
+from pathlib import Path
+
+from lerobot_grasp.deploy.adapter import AdapterConfig, AdapterError, TopicConfig
+from lerobot_grasp.deploy.mcap_io import ReadReport, RecordingError, iter_mcap
+from lerobot_grasp.deploy.ros2_types import dds_topic_name, dds_type, normalize_type_name
+
+#: A loopback-only Cyclone DDS configuration (rehearsals and tests: no traffic leaves the host).
+LOOPBACK_URI = (
+    "<CycloneDDS><Domain><General><Interfaces><NetworkInterface name=\"lo\"/></Interfaces>"
+    "<AllowMulticast>false</AllowMulticast></General><Discovery><ParticipantIndex>auto</ParticipantIndex>"
+    "<Peers><Peer Address=\"127.0.0.1\"/></Peers></Discovery></Domain></CycloneDDS>"
+)
+
+
+def parse_source(spec: str) -> tuple[str, str | None]:
+    """``mcap:FILE`` | ``bag:PATH`` | ``dds`` | ``rclpy`` -> (kind, path)."""
+    kind, _, arg = spec.partition(":")
+    if kind in ("mcap", "bag"):
+        if not arg:
+            raise ValueError(f"--source={spec}: give the file, e.g. --source=mcap:run.mcap")
+        return kind, arg
+    if kind in ("dds", "rclpy") and not arg:
+        return kind, None
+    raise ValueError(f"--source must be mcap:FILE, bag:PATH (.db3 or bag folder), dds or rclpy; got {spec!r}")
+
+
+# ----------------------------------------------------------------------------- recordings
+
+
+class RecordingSource:
+    def __init__(self, path: str | Path, topics: set[str] | None = None, strict: bool = False) -> None:
+        self.path = Path(path)
+        self.topics = topics
+        self.strict = strict
+        self.report = ReadReport(str(self.path))
+        if not self.path.exists():
+            raise FileNotFoundError(f"recording {self.path} does not exist")
+
+    def messages(self):
+        if self.path.is_file() and self.path.suffix == ".mcap":
+            for topic, _type, t, msg in iter_mcap(self.path, self.topics, self.report, self.strict):
+                yield topic, msg, t
+            return
+        yield from self._rosbags()
+
+    def _rosbags(self):
+        from rosbags.highlevel import AnyReader
+        from rosbags.typesys import Stores, get_typestore
+
+        try:
+            reader = AnyReader([self.path], default_typestore=get_typestore(Stores.ROS2_JAZZY))
+            reader.open()
+        except Exception as exc:  # noqa: BLE001 - rosbags raises its own error types
+            raise RecordingError(f"{self.path}: cannot open as a ROS 2 bag ({type(exc).__name__}: {exc})") from exc
+        try:
+            conns = [c for c in reader.connections if self.topics is None or c.topic in self.topics]
+            for conn, t, raw in reader.messages(connections=conns):
+                try:
+                    msg = reader.deserialize(raw, conn.msgtype)
+                except Exception:  # noqa: BLE001
+                    self.report.undecodable[conn.topic] = self.report.undecodable.get(conn.topic, 0) + 1
+                    if self.strict:
+                        raise RecordingError(f"{self.path}: undecodable message on {conn.topic}")
+                    continue
+                self.report.messages += 1
+                yield conn.topic, msg, t
+        finally:
+            reader.close()
+
+    def topic_types(self) -> dict[str, str]:
+        """topic -> type, from a quick scan (used to report missing topics)."""
+        out = {}
+        if self.path.suffix == ".mcap":
+            for topic, rtype, _t, _m in iter_mcap(self.path, None, ReadReport(str(self.path)), False):
+                out.setdefault(topic, rtype)
+            return out
+        from rosbags.highlevel import AnyReader
+        from rosbags.typesys import Stores, get_typestore
+
+        with AnyReader([self.path], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
+            return {c.topic: c.msgtype for c in reader.connections}
+
+
+def check_recording_topics(cfg: AdapterConfig, available: dict[str, str]) -> None:
+    """Every topic the adapter reads must be in the recording, with the configured type."""
+    problems = []
+    for part, tc in cfg.input_topics().items():
+        if tc.topic not in available:
+            problems.append(f"{part}: topic {tc.topic} is not in the recording")
+        elif normalize_type_name(available[tc.topic]) != tc.type:
+            problems.append(f"{part}: {tc.topic} has type {available[tc.topic]}, the config says {tc.type}")
+    if problems:
+        raise AdapterError(
+            "recording does not match the adapter config:\n  " + "\n  ".join(problems)
+            + f"\n  topics in the recording: {sorted(available)}"
+        )
+
+
+# ----------------------------------------------------------------------------- DDS
+
+
+def ros_qos(profile: str):
+    """ROS 2 QoS profiles as Cyclone DDS QoS."""
+    from cyclonedds.qos import Policy, Qos
+
+    if profile == "sensor_data":
+        return Qos(Policy.Reliability.BestEffort, Policy.History.KeepLast(5), Policy.Durability.Volatile)
+    if profile == "best_effort":
+        return Qos(Policy.Reliability.BestEffort, Policy.History.KeepLast(10), Policy.Durability.Volatile)
+    if profile == "transient_local":
+        return Qos(Policy.Reliability.Reliable(0), Policy.History.KeepLast(10), Policy.Durability.TransientLocal)
+    return Qos(Policy.Reliability.Reliable(0), Policy.History.KeepLast(10), Policy.Durability.Volatile)
+
+
+def participant(domain_id: int | None = None, loopback: bool = False):
+    """A DDS participant on ``domain_id`` (default ``$ROS_DOMAIN_ID`` or 0)."""
+    from cyclonedds.domain import DomainParticipant
+
+    if loopback and "CYCLONEDDS_URI" not in os.environ:
+        os.environ["CYCLONEDDS_URI"] = LOOPBACK_URI
+    if domain_id is None:
+        domain_id = int(os.environ.get("ROS_DOMAIN_ID", "0"))
+    return DomainParticipant(domain_id)
+
+
+_TOPICS: dict[tuple[int, str], object] = {}
+
+
+def dds_topic(dp, ros_topic: str, ros_type: str):
+    from cyclonedds.topic import Topic
+
+    key = (id(dp), ros_topic)
+    if key not in _TOPICS:
+        _TOPICS[key] = Topic(dp, dds_topic_name(ros_topic), dds_type(ros_type))
+    return _TOPICS[key]
+
+
+class DdsSource:
+    """Subscribes to the adapter's topics over DDS."""
+
+    def __init__(self, cfg: AdapterConfig, dp=None, loopback: bool = False, extra: dict[str, TopicConfig] | None = None) -> None:
+        from cyclonedds.core import InstanceState, ReadCondition, SampleState, ViewState, WaitSet
+        from cyclonedds.sub import DataReader
+
+        self.dp = dp or participant(cfg.domain_id, loopback)
+        self.readers: dict[str, tuple[TopicConfig, object]] = {}
+        self.waitset = WaitSet(self.dp)
+        self._conds = []
+        topics = {tc.topic: tc for tc in cfg.input_topics().values()}
+        topics.update({tc.topic: tc for tc in (extra or {}).values()})
+        for topic, tc in topics.items():
+            r = DataReader(self.dp, dds_topic(self.dp, topic, tc.type), qos=ros_qos(tc.qos))
+            cond = ReadCondition(r, SampleState.Any | ViewState.Any | InstanceState.Any)
+            self.waitset.attach(cond)
+            self._conds.append(cond)
+            self.readers[topic] = (tc, r)
+
+    def poll(self, timeout_s: float) -> list[tuple[str, object, int]]:
+        """Wait up to ``timeout_s`` for data; return every sample that arrived (topic, msg, recv_ns)."""
+        self.waitset.wait(int(max(timeout_s, 0) * 1e9))
+        out = []
+        now = time.time_ns()
+        for topic, (_tc, r) in self.readers.items():
+            for msg in r.take(N=64):
+                out.append((topic, msg, now))
+        return out
+
+    def health(self) -> list[str]:
+        """Problems a user must fix: topics with incompatible QoS or no publisher."""
+        problems = []
+        for topic, (tc, r) in self.readers.items():
+            inc = r.get_requested_incompatible_qos_status()
+            if inc.total_count > 0:
+                problems.append(
+                    f"{topic}: QoS mismatch with {inc.total_count} publisher(s) (policy id {inc.last_policy_id}; "
+                    f"11 = reliability, 2 = durability): this reader asks {tc.qos!r}; a best-effort publisher "
+                    "needs qos: sensor_data (or best_effort) in the adapter config"
+                )
+            elif r.get_subscription_matched_status().current_count == 0:
+                problems.append(f"{topic}: no publisher (type {tc.type}, DDS topic {dds_topic_name(topic)}, domain {self.dp.domain_id if hasattr(self.dp, 'domain_id') else '?'})")
+        return problems
+
+    def close(self) -> None:
+        for c in self._conds:
+            self.waitset.detach(c)
+        self.readers.clear()
+
+
+def wait_for_topics(source: DdsSource, timeout_s: float) -> None:
+    """Block until every reader has a matched publisher; raise naming what is missing."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        problems = source.health()
+        if not problems:
+            return
+        if any("QoS mismatch" in p for p in problems):
+            break
+        time.sleep(0.05)
+    problems = source.health()
+    if problems:
+        raise AdapterError("live topics are not usable after %.1f s:\n  " % timeout_s + "\n  ".join(problems))
+
+
+# ----------------------------------------------------------------------------- rclpy
+
+
+def _require_rclpy():
+    try:
+        import rclpy  # noqa: F401
+    except ImportError as exc:
+        raise RuntimeError(
+            "--source=rclpy needs a sourced ROS 2 install (Jazzy or Kilted for Python 3.12: "
+            "`source /opt/ros/jazzy/setup.bash`); rclpy is not pip-installable. Without ROS, "
+            "use --source=dds (Cyclone DDS, same topics and QoS)."
+        ) from exc
+    return rclpy
+
+
+def _ros_msg_class(ros_type: str):
+    import importlib
+
+    pkg, _, name = normalize_type_name(ros_type).split("/")
+    return getattr(importlib.import_module(f"{pkg}.msg"), name)
+
+
+class RclpySource:
+    """The adapter's topics through rclpy (a sourced ROS 2 install)."""
+
+    def __init__(self, cfg: AdapterConfig, node_name: str = "lerobot_grasp_deploy") -> None:
+        rclpy = _require_rclpy()
+        from rclpy.qos import qos_profile_sensor_data, QoSProfile, ReliabilityPolicy, DurabilityPolicy
+
+        if not rclpy.ok():
+            rclpy.init()
+        self.rclpy = rclpy
+        self.node = rclpy.create_node(node_name)
+        self.queue: deque = deque()
+        profiles = {
+            "sensor_data": qos_profile_sensor_data,
+            "best_effort": QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT),
+            "transient_local": QoSProfile(depth=10, durability=DurabilityPolicy.TRANSIENT_LOCAL),
+        }
+        for tc in {tc.topic: tc for tc in cfg.input_topics().values()}.values():
+            self.node.create_subscription(
+                _ros_msg_class(tc.type), tc.topic,
+                lambda msg, topic=tc.topic: self.queue.append((topic, msg, time.time_ns())),
+                profiles.get(tc.qos, QoSProfile(depth=10)),
+            )
+
+    def poll(self, timeout_s: float):
+        self.rclpy.spin_once(self.node, timeout_sec=timeout_s)
+        out = list(self.queue)
+        self.queue.clear()
+        return out
+
+    def health(self) -> list[str]:
+        return [f"{t}: no publisher" for t, n in self.node.get_topic_names_and_types() if False]
+
+    def close(self) -> None:
+        self.node.destroy_node()
