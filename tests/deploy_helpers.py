@@ -1,0 +1,45 @@
+"""Shared pieces of the deployment tests: sim rollouts written as real ROS 2 MCAP recordings."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from lerobot_grasp.deploy.adapter import AdapterConfig
+from lerobot_grasp.deploy.bridge import sim_state_messages
+from lerobot_grasp.deploy.commands import command_messages
+from lerobot_grasp.deploy.mcap_io import RosMcapWriter
+from lerobot_grasp.envs.robot import normalize_joint_pos
+from lerobot_grasp.envs.tasks.grasp_cube import GraspCubeConfig, GraspCubeTask
+from lerobot_grasp.envs.vector_env import ManipulationVectorEnv
+
+T0 = 1_700_000_000_000_000_000
+DT = 40_000_000  # 25 Hz
+
+
+def make_env(action_mode="ee_delta_pos_yaw", level=3):
+    return ManipulationVectorEnv(GraspCubeTask, GraspCubeConfig(action_mode=action_mode, curriculum_level=level),
+                                 num_envs=1, render_mode=None, autoreset=False, num_threads=1)
+
+
+def joint_pos_rollout(path, cfg: AdapterConfig, steps=30, seed=3, t0=T0):
+    """A joint_pos episode whose actions the servos follow exactly (slow sine targets), recorded with
+    the commands a runner would send; returns the env observations and actions per step."""
+    env = make_env("joint_pos")
+    obs, _ = env.reset(seed=[seed])
+    q0 = obs["agent_pos"][0, :7].copy()
+    records, actions = [], []
+    with RosMcapWriter(path) as w:
+        for k in range(steps):
+            t = t0 + k * DT
+            for topic, rtype, m in sim_state_messages(env, cfg, t):
+                w.write(topic, rtype, m, t)
+            records.append({key: v[0].copy() for key, v in obs.items()})
+            target = q0 + 0.05 * np.sin(0.2 * k) * np.ones(7)
+            a = np.concatenate([normalize_joint_pos(target), [np.cos(0.3 * k)]])
+            actions.append(a)
+            obs, *_ = env.step(a[None])
+            fingers = float(env.controller.gripper_target[0])
+            for topic, rtype, m in command_messages(cfg, env.controller.arm_target[0], fingers, 0.04):
+                w.write(topic, rtype, m, t + 1_000_000)
+    env.close()
+    return records, np.array(actions)
