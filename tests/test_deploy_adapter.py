@@ -46,7 +46,7 @@ def _replay_and_compare(messages_iter, cfg, rollout, tol=1e-9):
     n = 0
     for topic, msg, t in messages_iter:
         ad.push(topic, msg, t)
-        if topic != cfg.object_pose.topic:
+        if topic != cfg.joint_states.topic:  # the trigger, published after the pose
             continue
         k = (t - T0) // DT
         ad.kin.controller.last_action[0] = rollout[k - 1][2] if k > 0 else np.array([0, 0, 0, 0, 1.0])
@@ -105,8 +105,8 @@ def test_units_tf_and_static_transform(rollout):
 
     def msgs():
         for t, _o, _a, sim_msgs, _e in rollout:
-            js = sim_msgs[0][2]
-            pose = sim_msgs[1][2].pose
+            pose = sim_msgs[0][2].pose
+            js = sim_msgs[1][2]
             js = JointState(header=js.header, name=js.name,
                             position=[v * (180 / math.pi) if i < 7 else v * 1000 for i, v in enumerate(js.position)],
                             velocity=[v * (180 / math.pi) if i < 7 else v * 1000 for i, v in enumerate(js.velocity)])
@@ -119,8 +119,8 @@ def test_units_tf_and_static_transform(rollout):
                 TransformStamped(header=Header(stamp=ns_to_stamp(t), frame_id="camera"), child_frame_id="cube",
                                  transform=Transform(Vector3(*(p_cam * 1000)), _quat(q_cam))),
             ])
-            yield "/joint_states", js, t
             yield "/tf", tf, t
+            yield "/joint_states", js, t
     assert _replay_and_compare(msgs(), cfg, rollout, tol=1e-9) == len(rollout)
 
 

@@ -54,9 +54,11 @@ def sim_state_messages(env: ManipulationVectorEnv, cfg: AdapterConfig, stamp_ns:
         header=Header(stamp=ns_to_stamp(stamp_ns), frame_id=cfg.robot.base_frame),
         pose=Pose(Point(*map(float, cp)), Quaternion(x=float(cq[1]), y=float(cq[2]), z=float(cq[3]), w=float(cq[0]))),
     )
+    # The joint state (the runner's tick trigger) goes last, so the pose of the same instant is
+    # already there when it triggers.
     return [
-        (cfg.joint_states.topic, cfg.joint_states.type, js),
         (cfg.object_pose.topic, cfg.object_pose.type, pose),
+        (cfg.joint_states.topic, cfg.joint_states.type, js),
     ]
 
 

@@ -175,6 +175,7 @@ class DeployRunner:
             if obs is None:
                 return None
             self.kin.reset_controller(obs.q, obs.fingers)
+            obs = self.adapter.observation(trigger, with_images=False)  # with the reset previous action
             self.safety.start(obs.q, float(np.mean(obs.fingers)))
             self._target = obs.q.copy()
             self._prev_target = obs.q.copy()
