@@ -1,0 +1,74 @@
+"""Inference latency of the exported policy on CPU: PyTorch vs TorchScript vs ONNX Runtime, batch 1.
+
+    .venv/bin/python benchmarks/bench_export_latency.py --iters=5000 --out=docs/results/export_latency.json
+
+One thread per backend (what the deployment loop uses); inputs are raw observations from the
+policy's training distribution; p50 / p99 / mean over ``--iters`` calls after a warm-up.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def timeit(fn, inputs, iters: int, warmup: int = 200) -> dict:
+    n = len(inputs[0])
+    for i in range(warmup):
+        fn(inputs[0][i % n], inputs[1][i % n])
+    t = np.empty(iters)
+    for i in range(iters):
+        a, b = inputs[0][i % n], inputs[1][i % n]
+        t0 = time.perf_counter_ns()
+        fn(a, b)
+        t[i] = time.perf_counter_ns() - t0
+    t /= 1e3
+    return {"p50_us": float(np.percentile(t, 50)), "p99_us": float(np.percentile(t, 99)), "mean_us": float(t.mean())}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--policy", default=str(ROOT / "policies" / "grasp_cube_ppo"))
+    ap.add_argument("--iters", type=int, default=5000)
+    ap.add_argument("--out", default=str(ROOT / "docs" / "results" / "export_latency.json"))
+    args = ap.parse_args()
+    import torch
+
+    from lerobot_grasp.deploy.export import ExportedPolicy, export_policy, load_policy, sample_observations
+
+    torch.set_num_threads(1)
+    policy, _ = load_policy(args.policy)
+    inputs = sample_observations(policy, n=256, seed=1)
+    keys = policy.obs_keys
+
+    def pytorch(s, e):
+        with torch.inference_mode():
+            return policy.select_action({keys[0]: torch.from_numpy(s[None]), keys[1]: torch.from_numpy(e[None])})[0].numpy()
+
+    results = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        meta = export_policy(args.policy, Path(tmp) / "export")
+        results["pytorch_select_action"] = timeit(pytorch, inputs, args.iters)
+        for backend in ("torchscript", "onnx"):
+            results[backend] = timeit(ExportedPolicy(Path(tmp) / "export", backend), inputs, args.iters)
+    out = {"iters": args.iters, "batch": 1, "threads": 1, "parity_max_abs_diff": meta["parity_max_abs_diff"],
+           "results": results, "machine": {"cpus": os.cpu_count(), "python": sys.version.split()[0],
+                                            "torch": torch.__version__}}
+    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+    tmp_out = Path(args.out).with_suffix(".tmp")
+    tmp_out.write_text(json.dumps(out, indent=2))
+    os.replace(tmp_out, args.out)
+    print(json.dumps(out, indent=2))
+
+
+if __name__ == "__main__":
+    main()

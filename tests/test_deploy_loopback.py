@@ -1,0 +1,89 @@
+"""Live ROS 2 over DDS on loopback: QoS mismatch, missing topics, and the closed-loop rehearsal."""
+
+import json
+import os
+import random
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+os.environ.setdefault("CYCLONEDDS_URI", __import__("lerobot_grasp.deploy.sources", fromlist=["x"]).LOOPBACK_URI)
+
+from lerobot_grasp.deploy.adapter import AdapterConfig, AdapterError  # noqa: E402
+from lerobot_grasp.deploy.ros2_types import JointState  # noqa: E402
+from lerobot_grasp.deploy.sources import DdsSource, dds_topic, participant, wait_for_topics  # noqa: E402
+
+from test_deploy_export import POLICY  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+DOMAIN = random.Random(os.getpid()).randint(120, 220)
+
+
+@pytest.fixture(scope="module")
+def dp():
+    return participant(DOMAIN, loopback=True)
+
+
+def test_qos_mismatch_and_missing_topic_are_named(dp):
+    from cyclonedds.pub import DataWriter
+
+    from lerobot_grasp.deploy.sources import ros_qos
+
+    # A best-effort (sensor data) publisher; the config asks for a reliable subscription.
+    writer = DataWriter(dp, dds_topic(dp, "/joint_states", "sensor_msgs/msg/JointState"), qos=ros_qos("sensor_data"))
+    cfg = AdapterConfig.from_dict({"joint_states": {"topic": "/joint_states", "type": "sensor_msgs/msg/JointState", "qos": "reliable"}})
+    src = DdsSource(cfg, dp=dp)
+    with pytest.raises(AdapterError, match=r"(?s)/joint_states: QoS mismatch.*qos: sensor_data.*/cube_pose: no publisher"):
+        wait_for_topics(src, 1.0)
+    src.close()
+    # The matching profile receives the data (reorders nothing: names travel with the values).
+    ok = DdsSource(AdapterConfig(), dp=dp)
+    deadline = time.monotonic() + 5
+    while not writer.get_matched_subscriptions() and time.monotonic() < deadline:
+        time.sleep(0.01)
+    writer.write(JointState(name=["a"], position=[1.0]))
+    got = []
+    while not got and time.monotonic() < deadline:
+        got = [m for m in ok.poll(0.2) if m[0] == "/joint_states"]
+    assert got and list(got[0][1].name) == ["a"]
+    assert any("/cube_pose: no publisher" in p for p in ok.health())
+    ok.close()
+
+
+def test_closed_loop_rehearsal_over_dds(tmp_path):
+    """The sim bridge (another process) and the runner drive two level-3 episodes over DDS."""
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    from bench_deploy_loopback import in_sim_success
+
+    from lerobot_grasp.deploy.export import export_policy
+    from lerobot_grasp.scripts.deploy import AdapterArgs, DeployConfig, PolicyArgs, deploy
+
+    export_policy(POLICY, tmp_path / "exp", formats=("onnx",))
+    cfg_path = ROOT / "configs" / "deploy_panda_ros2.yaml"
+    env = dict(os.environ, ROS_DOMAIN_ID=str(DOMAIN + 1))
+    bridge = subprocess.Popen(
+        [str(Path(sys.executable).parent / "lerobot-grasp-sim-bridge"), f"--adapter_config={cfg_path}", "--episodes=2",
+         "--seed=1000", "--loopback=true", f"--out={tmp_path / 'bridge.json'}"],
+        env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        os.environ["ROS_DOMAIN_ID"] = str(DOMAIN + 1)
+        result = deploy(DeployConfig(policy=PolicyArgs(str(tmp_path / "exp"), "onnx"), adapter=AdapterArgs(str(cfg_path)),
+                                     source="dds", loopback=True, episode_topic="/lerobot_grasp/episode", max_episodes=2,
+                                     topic_wait_s=120, stats_out=str(tmp_path / "runner.json")))
+        log, _ = bridge.communicate(timeout=120)
+    finally:
+        os.environ.pop("ROS_DOMAIN_ID", None)
+        if bridge.poll() is None:
+            bridge.kill()
+    assert bridge.returncode == 0, log[-3000:]
+    b = json.loads((tmp_path / "bridge.json").read_text())
+    assert b["episodes"] == 2 and b["bad_commands"] == 0
+    assert b["missed_ticks"] <= 0.1 * b["ticks"]  # the bridge got a command for (nearly) every state it sent
+    assert result["episodes"] == 2 and not result["errors"]
+    assert result["policy_steps"] >= 0.9 * 2 * 125  # the policy ran at its 25 Hz, every other 50 Hz tick
+    assert result["latency"]["n"] > 400
+    if b["missed_ticks"] == 0:  # the loop ran exactly as in simulation: the same outcome per seed
+        assert b["successes"] == in_sim_success(POLICY, 1000, 2, 3)
