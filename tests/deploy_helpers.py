@@ -28,7 +28,9 @@ def joint_pos_rollout(path, cfg: AdapterConfig, steps=30, seed=3, t0=T0):
     obs, _ = env.reset(seed=[seed])
     q0 = obs["agent_pos"][0, :7].copy()
     records, actions = [], []
-    with RosMcapWriter(path) as w:
+    own = not isinstance(path, RosMcapWriter)
+    w = RosMcapWriter(path) if own else path
+    if True:
         for k in range(steps):
             t = t0 + k * DT
             for topic, rtype, m in sim_state_messages(env, cfg, t):
@@ -41,5 +43,7 @@ def joint_pos_rollout(path, cfg: AdapterConfig, steps=30, seed=3, t0=T0):
             fingers = float(env.controller.gripper_target[0])
             for topic, rtype, m in command_messages(cfg, env.controller.arm_target[0], fingers, 0.04):
                 w.write(topic, rtype, m, t + 1_000_000)
+    if own:
+        w.close()
     env.close()
     return records, np.array(actions)

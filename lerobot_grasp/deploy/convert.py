@@ -29,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
-from lerobot_grasp.deploy.adapter import AdapterConfig, AdapterError, ObservationAdapter
+from lerobot_grasp.deploy.adapter import AdapterConfig, AdapterError, ClockJumpError, ObservationAdapter, _msg_stamp
 from lerobot_grasp.deploy.bridge import EPISODE_TOPIC
 from lerobot_grasp.deploy.commands import parse_positions
 from lerobot_grasp.deploy.sources import RecordingSource, check_recording_topics
@@ -155,14 +155,18 @@ def convert(recording: str | Path, cfg: AdapterConfig, repo_id: str, root: str |
             if topic == cfg.commands.action_topic:
                 state["act"] = np.asarray(msg.data, dtype=float)
                 continue
-            adapter.push(topic, msg, t_ns)
+            stamp = _msg_stamp(msg, t_ns)
+            if state["last_js"] is not None and abs(stamp - state["last_js"]) > opts.episode_gap_s * 1e9:
+                end_episode()  # a gap (or the clock going back): a new episode
+                state["last_js"] = None
+            try:
+                adapter.push(topic, msg, t_ns)
+            except ClockJumpError:
+                end_episode()
+                adapter.push(topic, msg, t_ns)
             if topic != cfg.joint_states.topic:
                 continue
             trig = adapter.latest_trigger()
-            if state["last_js"] is not None and trig.stamp_ns - state["last_js"] > opts.episode_gap_s * 1e9:
-                end_episode()
-                adapter.push(topic, msg, t_ns)
-                trig = adapter.latest_trigger()
             state["last_js"] = trig.stamp_ns
             if state["next_t"] is not None and trig.stamp_ns < state["next_t"]:
                 continue
