@@ -21,7 +21,7 @@ def make_env(action_mode="ee_delta_pos_yaw", level=3):
                                  num_envs=1, render_mode=None, autoreset=False, num_threads=1)
 
 
-def joint_pos_rollout(path, cfg: AdapterConfig, steps=30, seed=3, t0=T0):
+def joint_pos_rollout(path, cfg: AdapterConfig, steps=30, seed=3, t0=T0, camera_size=None):
     """A joint_pos episode whose actions the servos follow exactly (slow sine targets), recorded with
     the commands a runner would send; returns the env observations and actions per step."""
     env = make_env("joint_pos")
@@ -33,9 +33,19 @@ def joint_pos_rollout(path, cfg: AdapterConfig, steps=30, seed=3, t0=T0):
     if True:
         for k in range(steps):
             t = t0 + k * DT
+            records.append({key: v[0].copy() for key, v in obs.items()})
+            if camera_size is not None:  # the front camera as a JPEG CompressedImage
+                import cv2
+
+                from lerobot_grasp.deploy.ros2_types import CompressedImage, Header, ns_to_stamp
+
+                img = env.render_cameras(cameras=("front",), size=camera_size)["front"][0]
+                records[-1]["front"] = img  # the image goes before the joint state (the trigger)
+                ok, jpg = cv2.imencode(".jpg", img[..., ::-1], [cv2.IMWRITE_JPEG_QUALITY, 95])
+                w.write("/camera/front/image_raw/compressed", "sensor_msgs/msg/CompressedImage",
+                        CompressedImage(header=Header(stamp=ns_to_stamp(t)), format="jpeg", data=jpg.tobytes()), t)
             for topic, rtype, m in sim_state_messages(env, cfg, t):
                 w.write(topic, rtype, m, t)
-            records.append({key: v[0].copy() for key, v in obs.items()})
             target = q0 + 0.05 * np.sin(0.2 * k) * np.ones(7)
             a = np.concatenate([normalize_joint_pos(target), [np.cos(0.3 * k)]])
             actions.append(a)

@@ -113,3 +113,44 @@ def test_lerobot_robot_over_dds(tmp_path):
         env.close()
     finally:
         os.environ.pop("ROS_DOMAIN_ID", None)
+
+
+def test_convert_with_a_camera(tmp_path):
+    cfg = AdapterConfig.from_dict({"cameras": {"front": {"topic": "/camera/front/image_raw/compressed",
+                                                         "type": "sensor_msgs/msg/CompressedImage"}}})
+    rec = tmp_path / "cam.mcap"
+    obs, _ = joint_pos_rollout(rec, cfg, steps=8, seed=5, camera_size=(64, 64))
+    info = convert(rec, cfg, "local/test_cam", tmp_path / "ds", ConvertOptions(image_size=(64, 64)))
+    assert info["frames"] == 8
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    ds = LeRobotDataset("local/test_cam", root=tmp_path / "ds")
+    assert ds.meta.features["observation.images.front"]["dtype"] == "video"
+    img = ds[3]["observation.images.front"].numpy()  # (3, H, W) float in [0, 1]
+    assert img.shape == (3, 64, 64)
+    diff = np.abs(img.transpose(1, 2, 0) * 255 - obs[3]["front"].astype(float)).mean()
+    assert diff < 12  # JPEG + video coding, same picture
+
+
+def test_image_decoding_and_rclpy_missing():
+    import cv2
+
+    from lerobot_grasp.deploy.adapter import decode_image
+    from lerobot_grasp.deploy.ros2_types import CompressedImage, Image
+    from lerobot_grasp.deploy.sources import RclpySource
+
+    rgb = np.random.default_rng(0).integers(0, 255, (6, 8, 3), dtype=np.uint8)
+    raw = Image(height=6, width=8, encoding="bgr8", step=8 * 3 + 4,
+                data=np.pad(rgb[..., ::-1], ((0, 0), (0, 4 // 3 + 1), (0, 0)))[:, :, :].reshape(6, -1)[:, : 8 * 3 + 4].tobytes())
+    np.testing.assert_array_equal(decode_image(raw), rgb)
+    ok, png = cv2.imencode(".png", rgb[..., ::-1])
+    np.testing.assert_array_equal(decode_image(CompressedImage(format="png", data=png.tobytes())), rgb)
+    with pytest.raises(AdapterError, match="could not be decoded"):
+        decode_image(CompressedImage(format="jpeg", data=b"\x00\x01garbage"), topic="/cam")
+    with pytest.raises(AdapterError, match="encoding '16UC1' not supported"):
+        decode_image(Image(height=1, width=1, encoding="16UC1", step=2, data=b"\x00\x00"))
+    try:
+        import rclpy  # noqa: F401
+    except ImportError:
+        with pytest.raises(RuntimeError, match="sourced ROS 2 install"):
+            RclpySource(AdapterConfig())

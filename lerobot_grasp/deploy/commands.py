@@ -107,46 +107,52 @@ class McapSink:
 
 
 class RclpySink:
+    """Publishes the same commands through rclpy (a sourced ROS 2 install)."""
+
     def __init__(self, cfg: AdapterConfig, node) -> None:
         from lerobot_grasp.deploy.sources import _ros_msg_class
 
         self.node = node
         self.pubs = {}
         specs = [cfg.commands.arm, cfg.commands.gripper]
+        if cfg.commands.action_topic:
+            specs.append(TopicConfig(cfg.commands.action_topic, "std_msgs/msg/Float64MultiArray"))
         for tc in specs:
-            self.pubs[tc.topic] = (node.create_publisher(_ros_msg_class(tc.type), tc.topic, 10), tc.type)
+            self.pubs[tc.topic] = node.create_publisher(_ros_msg_class(tc.type), tc.topic, 10)
 
     def send(self, messages, stamp_ns: int) -> None:
         from lerobot_grasp.deploy.ros2_types import to_dict
 
         for topic, _type, msg in messages:
-            if topic not in self.pubs:
-                continue
-            pub, rtype = self.pubs[topic]
-            from rosbags.typesys import get_typestore  # noqa: F401  (rclpy types from dicts below)
-
+            pub = self.pubs[topic]
             ros_msg = pub.msg_type()
             _fill(ros_msg, to_dict(msg))
             pub.publish(ros_msg)
 
     def close(self) -> None:
-        pass
+        for pub in self.pubs.values():
+            self.node.destroy_publisher(pub)
+        self.pubs.clear()
 
 
 def _fill(ros_msg, d: dict) -> None:
+    """Copy a plain-dict message into an rclpy message (nested messages and lists of them)."""
     for k, v in d.items():
         cur = getattr(ros_msg, k)
         if isinstance(v, dict):
             _fill(cur, v)
         elif isinstance(v, list) and v and isinstance(v[0], dict):
-            item_cls = type(ros_msg).get_fields_and_field_types  # noqa: F841
+            # Element type from the field's declared type, e.g. "sequence<trajectory_msgs/JointTrajectoryPoint>".
+            import importlib
+
+            decl = ros_msg.get_fields_and_field_types()[k]
+            pkg, name = decl[decl.index("<") + 1 : decl.rindex(">")].split("/")
+            cls = getattr(importlib.import_module(f"{pkg}.msg"), name)
             items = []
             for e in v:
-                from trajectory_msgs.msg import JointTrajectoryPoint as P  # the only nested list we send
-
-                p = P()
-                _fill(p, e)
-                items.append(p)
+                item = cls()
+                _fill(item, e)
+                items.append(item)
             setattr(ros_msg, k, items)
         else:
             setattr(ros_msg, k, v)

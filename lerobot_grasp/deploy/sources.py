@@ -254,6 +254,7 @@ class RclpySource:
         self.rclpy = rclpy
         self.node = rclpy.create_node(node_name)
         self.queue: deque = deque()
+        self.topics = sorted({tc.topic for tc in cfg.input_topics().values()})
         profiles = {
             "sensor_data": qos_profile_sensor_data,
             "best_effort": QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT),
@@ -273,7 +274,8 @@ class RclpySource:
         return out
 
     def health(self) -> list[str]:
-        return [f"{t}: no publisher" for t, n in self.node.get_topic_names_and_types() if False]
+        """Topics with no publisher (rclpy reports QoS mismatches in its own log)."""
+        return [f"{topic}: no publisher" for topic in self.topics if self.node.count_publishers(topic) == 0]
 
     def close(self) -> None:
         self.node.destroy_node()
