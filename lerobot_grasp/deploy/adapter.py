@@ -442,6 +442,14 @@ class ObservationAdapter:
                 images[name] = decode_image(parts[f"camera.{name}"].msg, self.image_size, cfg.cameras[name].topic)
         return Observation(t, state, env_state, q, dq, fingers, images)
 
+    def measured_q(self, trigger: Stamped) -> np.ndarray | None:
+        """Arm joint positions of ``trigger`` if every non-camera topic is fresh, else None."""
+        for part in self.topics:
+            if part != "joint_states" and not part.startswith("camera.") and self._match(part, trigger.stamp_ns) is None:
+                return None
+        cfg = self.cfg
+        return self._joints(trigger.msg, cfg.robot.joint_names, "position", cfg.joint_states.topic, cfg.angle_scale)
+
     def _joints(self, msg, names: list[str], attr: str, topic: str, scale: float) -> np.ndarray:
         have = list(msg.name)
         missing = [n for n in names if n not in have]

@@ -16,9 +16,9 @@ for ``safety.watchdog_s`` the loop keeps ticking and the filter holds position.
 
 from __future__ import annotations
 
+import gc
 import json
 import logging
-import math
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -92,17 +92,26 @@ class Stats:
     holds: int = 0
     errors: dict[str, int] = field(default_factory=dict)
     latencies_ms: list[float] = field(default_factory=list)
+    #: The subset of ticks that ran the policy (observation, inference, IK).
+    policy_latencies_ms: list[float] = field(default_factory=list)
 
     def error(self, exc: Exception) -> None:
         key = str(exc).split("\n")[0][:160]
         self.errors[key] = self.errors.get(key, 0) + 1
 
     def latency_summary(self) -> dict:
-        if not self.latencies_ms:
-            return {"n": 0}
-        a = np.asarray(self.latencies_ms)
-        return {"n": int(a.size), "p50_ms": float(np.percentile(a, 50)), "p99_ms": float(np.percentile(a, 99)),
-                "max_ms": float(a.max()), "mean_ms": float(a.mean())}
+        out = _summary(self.latencies_ms)
+        if self.policy_latencies_ms:
+            out["policy_ticks"] = _summary(self.policy_latencies_ms)
+        return out
+
+
+def _summary(values: list[float]) -> dict:
+    if not values:
+        return {"n": 0}
+    a = np.asarray(values)
+    return {"n": int(a.size), "p50_ms": float(np.percentile(a, 50)), "p99_ms": float(np.percentile(a, 99)),
+            "max_ms": float(a.max()), "mean_ms": float(a.mean())}
 
 
 class DeployRunner:
@@ -126,6 +135,8 @@ class DeployRunner:
         self.safety = SafetyFilter(cfg.safety, 1.0 / rate_hz)
         self.stats = Stats()
         self.start_new_episode()
+        gc.collect()
+        gc.freeze()  # long-lived objects out of the collector's way: fewer pauses in the loop
 
     def start_new_episode(self) -> None:
         """Forget controller state; the next observation starts a fresh control episode."""
@@ -156,20 +167,25 @@ class DeployRunner:
     def tick(self, now_ns: int):
         """One control tick: the command messages to send (None before the first observation)."""
         self.stats.ticks += 1
-        obs = None
+        obs, q_meas = None, None
         trigger = self.adapter.latest_trigger()
         new = trigger is not None and trigger.stamp_ns != self._last_trigger_ns
         if new:
+            self._last_trigger_ns = trigger.stamp_ns
+            policy_tick = self._need_start or self._phase % self.decim == 0
             try:
-                obs = self.adapter.observation(trigger, with_images=False)
+                if policy_tick:
+                    obs = self.adapter.observation(trigger, with_images=False)
+                    q_meas = None if obs is None else obs.q
+                else:  # between policy steps only the joints (for the hold target) and freshness matter
+                    q_meas = self.adapter.measured_q(trigger)
             except AdapterError as exc:
                 self.stats.error(exc)
-                obs = None
-            self._last_trigger_ns = trigger.stamp_ns
-        if obs is not None and (now_ns - obs.stamp_ns) <= self.cfg.safety.watchdog_s * 1e9:
-            self._last_fresh_ns = obs.stamp_ns
-        else:
-            obs = None
+                obs, q_meas = None, None
+            if q_meas is not None and (now_ns - trigger.stamp_ns) > self.cfg.safety.watchdog_s * 1e9:
+                obs, q_meas = None, None  # arrived too late to act on
+            if q_meas is not None:
+                self._last_fresh_ns = trigger.stamp_ns
         fresh = self._last_fresh_ns is not None and (now_ns - self._last_fresh_ns) <= self.cfg.safety.watchdog_s * 1e9
         if self._need_start:
             if obs is None:
@@ -196,14 +212,14 @@ class DeployRunner:
             else:
                 self.stats.error(ValueError(f"policy output non-finite or wrong shape {action.shape}: holding"))
                 fresh = False
-        if obs is not None:
+        if q_meas is not None:
             self._phase += 1
         if self.mode == "interpolate" and self.decim > 1:
             frac = min(1.0, ((self._phase - 1) % self.decim + 1) / self.decim)
             arm = self._prev_target + frac * (self._target - self._prev_target)
         else:
             arm = self._target
-        arm_cmd, grip_cmd, held = self.safety(arm, self._gripper, fresh, None if obs is None else obs.q)
+        arm_cmd, grip_cmd, held = self.safety(arm, self._gripper, fresh, q_meas)
         self.stats.holds += int(held)
         return command_messages(self.cfg, arm_cmd, grip_cmd, 1.0 / self.rate_hz, action)
 
@@ -272,12 +288,15 @@ def run_live(runner: DeployRunner, source, sink, duration_s: float | None = None
         if do_tick:
             if trigger == "timer":
                 next_timer += period
+            steps_before = runner.stats.policy_steps
             cmds = runner.tick(now)
             if cmds is not None:
                 sink.send(cmds, now)
                 if triggered:
                     dt = (time.perf_counter() - t0) * 1e3
                     runner.stats.latencies_ms.append(dt)
+                    if runner.stats.policy_steps > steps_before:
+                        runner.stats.policy_latencies_ms.append(dt)
                     window.append(dt)
                 window_ticks += 1
         if time.monotonic() >= next_status:

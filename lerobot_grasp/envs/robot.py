@@ -220,7 +220,10 @@ class PandaController:
 
 def orientation_error(r_cur: np.ndarray, r_des: np.ndarray) -> np.ndarray:
     """(N, 3) rotation vector (world frame) that takes ``r_cur`` towards ``r_des``, small-angle."""
-    return 0.5 * sum(np.cross(r_cur[:, :, i], r_des[:, :, i]) for i in range(3))
+    # = 0.5 * sum_i cross(r_cur[:, :, i], r_des[:, :, i]), as the axial part of r_cur @ r_des^T
+    # (one matmul instead of three np.cross calls: the deployment loop's IK is latency-bound).
+    m = r_cur @ np.swapaxes(r_des, 1, 2)
+    return 0.5 * np.stack([m[:, 1, 2] - m[:, 2, 1], m[:, 2, 0] - m[:, 0, 2], m[:, 0, 1] - m[:, 1, 0]], axis=1)
 
 
 def rot_z(yaw: np.ndarray) -> np.ndarray:
