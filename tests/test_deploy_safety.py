@@ -136,7 +136,11 @@ def test_adversarial_policy_and_watchdog_through_the_runner(tmp_path):
             runner.push([(topic, m, t) for topic, _r, m in sim_state_messages(env, cfg, t)])
         cmds = runner.tick(t)
         arm = parse_positions(cmds[0][2], cfg.robot.joint_names)
-        grip = cmds[1][2].points[0].positions[0]
+        by_topic = {topic: m for topic, _r, m in cmds}
+        if cfg.commands.gripper.topic in by_topic:  # sent on policy steps and holds
+            grip = by_topic[cfg.commands.gripper.topic].points[0].positions[0]
+        elif prev is None:
+            grip = 0.04
         if prev is not None:
             _check(arm, prev, grip, SafetyConfig(velocity_scale=cfg.safety.velocity_scale, joint_margin=cfg.safety.joint_margin))
         prev = arm

@@ -40,15 +40,17 @@ def _positions_msg(tc: TopicConfig, names: list[str], values: np.ndarray, tfs_ns
     raise ValueError(f"command topic {tc.topic}: type must be one of {ALLOWED}, got {tc.type}")
 
 
-def command_messages(cfg: AdapterConfig, arm_q: np.ndarray, finger: float, control_dt: float, action=None):
-    """``[(topic, ros_type, msg)]`` for one tick's (already safety-filtered) command."""
+def command_messages(cfg: AdapterConfig, arm_q: np.ndarray, finger: float | None, control_dt: float, action=None):
+    """``[(topic, ros_type, msg)]`` for one tick's (already safety-filtered) command, arm first.
+
+    ``finger=None`` leaves the gripper command out (it only changes on policy steps).
+    """
     c = cfg.commands
     tfs = int(round(c.time_from_start_periods * control_dt * 1e9))
-    out = [
-        (c.arm.topic, c.arm.type, _positions_msg(c.arm, cfg.robot.joint_names, np.asarray(arm_q) / cfg.angle_scale, tfs)),
-        (c.gripper.topic, c.gripper.type,
-         _positions_msg(c.gripper, cfg.robot.finger_joint_names, np.full(2, finger / cfg.length_scale), tfs)),
-    ]
+    out = [(c.arm.topic, c.arm.type, _positions_msg(c.arm, cfg.robot.joint_names, np.asarray(arm_q) / cfg.angle_scale, tfs))]
+    if finger is not None:
+        out.append((c.gripper.topic, c.gripper.type,
+                    _positions_msg(c.gripper, cfg.robot.finger_joint_names, np.full(2, finger / cfg.length_scale), tfs)))
     if action is not None and c.action_topic:
         out.append((c.action_topic, "std_msgs/msg/Float64MultiArray", Float64MultiArray(data=[float(v) for v in action])))
     return out

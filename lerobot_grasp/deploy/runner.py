@@ -94,6 +94,10 @@ class Stats:
     latencies_ms: list[float] = field(default_factory=list)
     #: The subset of ticks that ran the policy (observation, inference, IK).
     policy_latencies_ms: list[float] = field(default_factory=list)
+    #: CPU time of the runner's thread for the same spans (wall - CPU = time preempted / blocked).
+    cpu_ms: list[float] = field(default_factory=list)
+    #: Wall time per stage of a tick: push (adapter input), tick (observation, policy, IK, safety), send (DDS).
+    breakdown: dict[str, list[float]] = field(default_factory=dict)
 
     def error(self, exc: Exception) -> None:
         key = str(exc).split("\n")[0][:160]
@@ -103,6 +107,10 @@ class Stats:
         out = _summary(self.latencies_ms)
         if self.policy_latencies_ms:
             out["policy_ticks"] = _summary(self.policy_latencies_ms)
+        if self.cpu_ms:
+            out["thread_cpu"] = _summary(self.cpu_ms)
+        for key, values in self.breakdown.items():
+            out[f"stage_{key}"] = _summary(values)
         return out
 
 
@@ -147,6 +155,7 @@ class DeployRunner:
         self._gripper = None
         self._last_fresh_ns = None
         self._last_trigger_ns = None
+        self._sent_gripper = None
         self.last_action = None
 
     def push(self, messages) -> bool:
@@ -221,7 +230,11 @@ class DeployRunner:
             arm = self._target
         arm_cmd, grip_cmd, held = self.safety(arm, self._gripper, fresh, q_meas)
         self.stats.holds += int(held)
-        return command_messages(self.cfg, arm_cmd, grip_cmd, 1.0 / self.rate_hz, action)
+        # The gripper command changes only on policy steps: send it then (and on every hold),
+        # the arm command every tick, first.
+        send_grip = action is not None or held or grip_cmd != self._sent_gripper
+        self._sent_gripper = grip_cmd
+        return command_messages(self.cfg, arm_cmd, grip_cmd if send_grip else None, 1.0 / self.rate_hz, action)
 
     def stale_topics(self, now_ns: int) -> list[str]:
         return self.adapter.stale_topics(now_ns)
@@ -268,6 +281,7 @@ def run_live(runner: DeployRunner, source, sink, duration_s: float | None = None
             timeout = max(0.0, next_timer - time.monotonic())
         msgs = source.poll(timeout)
         t0 = time.perf_counter()
+        c0 = time.thread_time()
         if episode_topic is not None:
             for topic, msg, _ in msgs:
                 if topic == episode_topic:
@@ -289,15 +303,22 @@ def run_live(runner: DeployRunner, source, sink, duration_s: float | None = None
             if trigger == "timer":
                 next_timer += period
             steps_before = runner.stats.policy_steps
+            t1 = time.perf_counter()
             cmds = runner.tick(now)
+            t2 = time.perf_counter()
             if cmds is not None:
-                sink.send(cmds, now)
+                sink.send(cmds[:1], now)  # the arm command: what the latency is measured to
                 if triggered:
+                    t3 = time.perf_counter()
+                    for key, v in (("push", t1 - t0), ("tick", t2 - t1), ("send", t3 - t2)):
+                        runner.stats.breakdown.setdefault(key, []).append(v * 1e3)
                     dt = (time.perf_counter() - t0) * 1e3
                     runner.stats.latencies_ms.append(dt)
+                    runner.stats.cpu_ms.append((time.thread_time() - c0) * 1e3)
                     if runner.stats.policy_steps > steps_before:
                         runner.stats.policy_latencies_ms.append(dt)
                     window.append(dt)
+                sink.send(cmds[1:], now)  # gripper (policy steps) and the action record
                 window_ticks += 1
         if time.monotonic() >= next_status:
             stale = runner.stale_topics(time.time_ns())
