@@ -9,7 +9,7 @@ from lerobot_grasp.deploy.bridge import sim_state_messages
 from lerobot_grasp.deploy.commands import parse_positions
 from lerobot_grasp.deploy.export import load_policy, reference_action
 from lerobot_grasp.deploy.mcap_io import RosMcapWriter, iter_mcap
-from lerobot_grasp.deploy.runner import DeployRunner, LoadedPolicy, load_deploy_policy
+from lerobot_grasp.deploy.runner import DeployRunner, LoadedPolicy
 from lerobot_grasp.deploy.safety import SafetyFilter
 from lerobot_grasp.envs.scene import FINGER_RANGE, HOME_QPOS, JOINT_LOWER, JOINT_UPPER, JOINT_VEL_LIMIT
 
@@ -154,3 +154,12 @@ def test_adversarial_policy_and_watchdog_through_the_runner(tmp_path):
     assert np.allclose(held, held[-1])  # holding still while the data is stale
     env.close()
     runner.close()
+
+
+def test_rate_and_mode_must_fit_the_policy():
+    policy = LoadedPolicy(lambda s, e: np.zeros(5), {"observation.state": (26,), "observation.environment_state": (10,)},
+                          5, "ee_delta_pos_yaw", 25.0, "zeros")
+    with pytest.raises(ValueError, match="whole multiple of the policy's trained rate 25.0 Hz"):
+        DeployRunner(policy, AdapterConfig(), rate_hz=30.0)
+    with pytest.raises(ValueError, match="mode must be"):
+        DeployRunner(policy, AdapterConfig(), rate_hz=50.0, mode="jump")

@@ -97,10 +97,10 @@ class SimBridge:
         self.dp = dp or participant(cfg.domain_id, loopback)
         self.writers = {}
         for tc in (cfg.joint_states, cfg.object_pose, TopicConfig(EPISODE_TOPIC, "std_msgs/msg/String")):
-            self.writers[tc.topic] = DataWriter(self.dp, dds_topic(self.dp, tc.topic, tc.type), qos=ros_qos(tc.qos))
+            self.writers[tc.topic] = DataWriter(self.dp, dds_topic(self.dp, tc.topic, tc.type), qos=ros_qos(tc.qos, tc.type))
         c = cfg.commands
-        self.arm_reader = DataReader(self.dp, dds_topic(self.dp, c.arm.topic, c.arm.type), qos=ros_qos(c.arm.qos))
-        self.grip_reader = DataReader(self.dp, dds_topic(self.dp, c.gripper.topic, c.gripper.type), qos=ros_qos(c.gripper.qos))
+        self.arm_reader = DataReader(self.dp, dds_topic(self.dp, c.arm.topic, c.arm.type), qos=ros_qos(c.arm.qos, c.arm.type))
+        self.grip_reader = DataReader(self.dp, dds_topic(self.dp, c.gripper.topic, c.gripper.type), qos=ros_qos(c.gripper.qos, c.gripper.type))
         self.waitset = WaitSet(self.dp)
         self.waitset.attach(ReadCondition(self.arm_reader, SampleState.Any | ViewState.Any | InstanceState.Any))
         self.bad_commands = 0

@@ -84,7 +84,7 @@ class DdsSink:
         if cfg.commands.action_topic:
             specs.append(TopicConfig(cfg.commands.action_topic, "std_msgs/msg/Float64MultiArray"))
         for tc in specs:
-            self.writers[tc.topic] = DataWriter(dp, dds_topic(dp, tc.topic, tc.type), qos=ros_qos(tc.qos))
+            self.writers[tc.topic] = DataWriter(dp, dds_topic(dp, tc.topic, tc.type), qos=ros_qos(tc.qos, tc.type))
 
     def send(self, messages, stamp_ns: int) -> None:
         for topic, _type, msg in messages:

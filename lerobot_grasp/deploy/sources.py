@@ -118,17 +118,27 @@ def check_recording_topics(cfg: AdapterConfig, available: dict[str, str]) -> Non
 # ----------------------------------------------------------------------------- DDS
 
 
-def ros_qos(profile: str):
-    """ROS 2 QoS profiles as Cyclone DDS QoS."""
+def ros_qos(profile: str, ros_type: str | None = None):
+    """ROS 2 QoS profiles as Cyclone DDS QoS; with ``ros_type``, the type hash Iron+ nodes announce."""
     from cyclonedds.qos import Policy, Qos
 
     if profile == "sensor_data":
-        return Qos(Policy.Reliability.BestEffort, Policy.History.KeepLast(5), Policy.Durability.Volatile)
-    if profile == "best_effort":
-        return Qos(Policy.Reliability.BestEffort, Policy.History.KeepLast(10), Policy.Durability.Volatile)
-    if profile == "transient_local":
-        return Qos(Policy.Reliability.Reliable(0), Policy.History.KeepLast(10), Policy.Durability.TransientLocal)
-    return Qos(Policy.Reliability.Reliable(0), Policy.History.KeepLast(10), Policy.Durability.Volatile)
+        policies = [Policy.Reliability.BestEffort, Policy.History.KeepLast(5), Policy.Durability.Volatile]
+    elif profile == "best_effort":
+        policies = [Policy.Reliability.BestEffort, Policy.History.KeepLast(10), Policy.Durability.Volatile]
+    elif profile == "transient_local":
+        policies = [Policy.Reliability.Reliable(0), Policy.History.KeepLast(10), Policy.Durability.TransientLocal]
+    else:
+        policies = [Policy.Reliability.Reliable(0), Policy.History.KeepLast(10), Policy.Durability.Volatile]
+    if ros_type is not None:
+        from lerobot_grasp.deploy.ros2_types import typestore
+
+        try:
+            rihs = typestore().hash_rihs01(normalize_type_name(ros_type))
+            policies.append(Policy.Userdata(f"typehash={rihs};".encode()))
+        except Exception:  # noqa: BLE001 - a type rosbags does not know: no hash, still matches
+            pass
+    return Qos(*policies)
 
 
 def participant(domain_id: int | None = None, loopback: bool = False):
@@ -168,7 +178,7 @@ class DdsSource:
         topics = {tc.topic: tc for tc in cfg.input_topics().values()}
         topics.update({tc.topic: tc for tc in (extra or {}).values()})
         for topic, tc in topics.items():
-            r = DataReader(self.dp, dds_topic(self.dp, topic, tc.type), qos=ros_qos(tc.qos))
+            r = DataReader(self.dp, dds_topic(self.dp, topic, tc.type), qos=ros_qos(tc.qos, tc.type))
             cond = ReadCondition(r, SampleState.Any | ViewState.Any | InstanceState.Any)
             self.waitset.attach(cond)
             self._conds.append(cond)
@@ -196,7 +206,7 @@ class DdsSource:
                     "needs qos: sensor_data (or best_effort) in the adapter config"
                 )
             elif r.get_subscription_matched_status().current_count == 0:
-                problems.append(f"{topic}: no publisher (type {tc.type}, DDS topic {dds_topic_name(topic)}, domain {self.dp.domain_id if hasattr(self.dp, 'domain_id') else '?'})")
+                problems.append(f"{topic}: no publisher (type {tc.type}, DDS topic {dds_topic_name(topic)}, domain {self.dp.get_domain_id()})")
         return problems
 
     def close(self) -> None:
