@@ -109,6 +109,13 @@ def test_runner_reproduces_the_env_targets_and_dry_run(tmp_path):
     assert arm[0].points[0].time_from_start.nanosec == 40_000_000 and arm[0].header.stamp.sec == 0
     actions = [m for topic, _t, _l, m in iter_mcap(out) if topic == "/lerobot_grasp/action"]
     assert len(actions) == len(targets) and len(actions[0].data) == 5
+    # A 50 Hz loop on this 25 Hz recording: the policy still runs at its 25 Hz, on the same
+    # observations (schedules follow the joint-state stamps, not a tick count).
+    result = deploy(DeployConfig(policy=PolicyArgs(str(tmp_path / "exp"), "onnx"), adapter=AdapterArgs(str(cfg_path)),
+                                 source=f"mcap:{rec}", rate_hz=50.0, dry_run_out=str(tmp_path / "cmds50.mcap")))
+    assert result["policy_steps"] == len(targets)
+    acts50 = [m.data for topic, _t, _l, m in iter_mcap(tmp_path / "cmds50.mcap") if topic == "/lerobot_grasp/action"]
+    np.testing.assert_allclose(np.array(acts50), np.array([m.data for m in actions]), atol=1e-6)
 
 
 def test_adversarial_policy_and_watchdog_through_the_runner(tmp_path):

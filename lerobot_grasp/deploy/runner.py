@@ -135,6 +135,7 @@ class DeployRunner:
         self.policy, self.cfg, self.mode = policy, cfg, mode
         self.rate_hz = rate_hz
         self.decim = int(round(decim))
+        self.tick_dt = 1.0 / rate_hz
         self.policy_dt = 1.0 / policy.control_freq
         self.adapter = ObservationAdapter(cfg, policy.action_mode, control_dt=self.policy_dt)
         self.adapter.check_policy(policy.input_features, policy.action_dim)
@@ -149,7 +150,8 @@ class DeployRunner:
     def start_new_episode(self) -> None:
         """Forget controller state; the next observation starts a fresh control episode."""
         self._need_start = True
-        self._phase = 0
+        self._last_policy_stamp = self._next_policy_ns = None
+        self._last_tick_stamp = self._next_tick_ns = None
         self._prev_target = None
         self._target = None
         self._gripper = None
@@ -181,7 +183,7 @@ class DeployRunner:
         new = trigger is not None and trigger.stamp_ns != self._last_trigger_ns
         if new:
             self._last_trigger_ns = trigger.stamp_ns
-            policy_tick = self._need_start or self._phase % self.decim == 0
+            policy_tick = self._need_start or self._policy_due(trigger.stamp_ns)
             try:
                 if policy_tick:
                     obs = self.adapter.observation(trigger, with_images=False)
@@ -195,6 +197,8 @@ class DeployRunner:
                 obs, q_meas = None, None  # arrived too late to act on
             if q_meas is not None:
                 self._last_fresh_ns = trigger.stamp_ns
+                self._last_tick_stamp = trigger.stamp_ns
+                self._next_tick_ns = self._advance(self._next_tick_ns, trigger.stamp_ns, self.tick_dt)
         fresh = self._last_fresh_ns is not None and (now_ns - self._last_fresh_ns) <= self.cfg.safety.watchdog_s * 1e9
         if self._need_start:
             if obs is None:
@@ -206,9 +210,11 @@ class DeployRunner:
             self._prev_target = obs.q.copy()
             self._gripper = float(np.mean(obs.fingers))
             self._need_start = False
-            self._phase = 0
+            self._last_policy_stamp = self._next_policy_ns = None
         action = None
-        if obs is not None and self._phase % self.decim == 0:
+        if obs is not None and self._policy_due(obs.stamp_ns):
+            self._last_policy_stamp = obs.stamp_ns
+            self._next_policy_ns = self._advance(self._next_policy_ns, obs.stamp_ns, self.policy_dt)
             action = np.asarray(self.policy.fn(obs.state, obs.env_state), dtype=float).reshape(-1)
             if action.shape == (self.policy.action_dim,) and np.all(np.isfinite(action)):
                 action = np.clip(action, -1.0, 1.0)
@@ -221,10 +227,9 @@ class DeployRunner:
             else:
                 self.stats.error(ValueError(f"policy output non-finite or wrong shape {action.shape}: holding"))
                 fresh = False
-        if q_meas is not None:
-            self._phase += 1
-        if self.mode == "interpolate" and self.decim > 1:
-            frac = min(1.0, ((self._phase - 1) % self.decim + 1) / self.decim)
+        if self.mode == "interpolate" and self.decim > 1 and self._last_policy_stamp is not None:
+            since = (self._last_tick_stamp - self._last_policy_stamp) / 1e9 + self.tick_dt
+            frac = min(1.0, since / self.policy_dt)
             arm = self._prev_target + frac * (self._target - self._prev_target)
         else:
             arm = self._target
@@ -235,6 +240,29 @@ class DeployRunner:
         send_grip = action is not None or held or grip_cmd != self._sent_gripper
         self._sent_gripper = grip_cmd
         return command_messages(self.cfg, arm_cmd, grip_cmd if send_grip else None, 1.0 / self.rate_hz, action)
+
+    # Tick and policy schedules run on the measurement clock (joint-state stamps), absolute (each
+    # due time = previous + period), with half a loop period of tolerance: jitter does not skip
+    # or double a step, and a source faster than rate_hz still gives rate_hz ticks.
+    def _due(self, stamp_ns: int, due_ns: int | None) -> bool:
+        return due_ns is None or stamp_ns >= due_ns - 0.5 * self.tick_dt * 1e9
+
+    @staticmethod
+    def _advance(due_ns: int | None, stamp_ns: int, period_s: float) -> int:
+        period = int(period_s * 1e9)
+        if due_ns is None or stamp_ns > due_ns + period // 2:  # first step, or fell behind: resync
+            return stamp_ns + period
+        return due_ns + period
+
+    def _policy_due(self, stamp_ns: int) -> bool:
+        return self._due(stamp_ns, self._next_policy_ns)
+
+    def wants_tick(self) -> bool:
+        """Whether the newest joint state should trigger a tick (at most one per loop period)."""
+        trig = self.adapter.latest_trigger()
+        if trig is None or trig.stamp_ns == self._last_trigger_ns:
+            return False
+        return self._due(trig.stamp_ns, self._next_tick_ns)
 
     def stale_topics(self, now_ns: int) -> list[str]:
         return self.adapter.stale_topics(now_ns)
@@ -253,7 +281,7 @@ def run_recording(runner: DeployRunner, source, sink, progress: bool = True) -> 
     bar = tqdm(desc="replay", unit="msg", disable=not progress)
     for topic, msg, t_ns in source.messages():
         t0 = time.perf_counter()
-        if runner.push([(topic, msg, t_ns)]):
+        if runner.push([(topic, msg, t_ns)]) and runner.wants_tick():
             cmds = runner.tick(t_ns)
             if cmds is not None:
                 sink.send(cmds, t_ns)
@@ -296,7 +324,7 @@ def run_live(runner: DeployRunner, source, sink, duration_s: float | None = None
                 break
         triggered = runner.push(msgs)
         now = time.time_ns()
-        do_tick = triggered if trigger == "message" else time.monotonic() >= next_timer
+        do_tick = (triggered and runner.wants_tick()) if trigger == "message" else time.monotonic() >= next_timer
         if trigger == "message" and not msgs:
             do_tick = True  # no data for 1.5 periods: watchdog tick
         if do_tick:
