@@ -250,7 +250,7 @@ class DeployRunner:
     @staticmethod
     def _advance(due_ns: int | None, stamp_ns: int, period_s: float) -> int:
         period = int(period_s * 1e9)
-        if due_ns is None or stamp_ns > due_ns + period // 2:  # first step, or fell behind: resync
+        if due_ns is None or stamp_ns > due_ns + period:  # first step, or a whole period behind: resync
             return stamp_ns + period
         return due_ns + period
 
