@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from lerobot_grasp.envs.robot import MAX_YAW
-from lerobot_grasp.envs.scene import HOME_QPOS
+from lerobot_grasp.envs.scene import HOME_QPOS, JOINT_LOWER, JOINT_UPPER
 from lerobot_grasp.policies.experts.grasp_cube_expert import cube_yaw, grasp_yaw
 from lerobot_grasp.policies.experts.ik import BatchedIK
 
@@ -44,6 +44,9 @@ class StackExpertParams:
     open_width: float = 0.07  # m, finger opening needed before descending onto a block
     block_size: float = 0.05  # m
     hold_dist: float = 0.02  # m, block centre within this of the TCP when held
+    hand_clearance: float = 0.035  # m, a neighbour whose top is this far above the grasped block's
+    #: centre can touch the hand's underside (4.8 cm above the TCP)
+    hand_reach: float = 0.15  # m, the hand's half-length (10 cm) + half a block + margin
     gain: float = 1.0  # action = gain * error / max_ee_step (clipped to [-1, 1])
     max_ee_step: float = 0.02  # m, the controller's TCP step at |action| = 1
     max_rot_step: float = 0.1  # rad, the controller's yaw step at |action| = 1
@@ -74,22 +77,33 @@ class StackBlocksExpert:
         home = np.arctan2(self.home_x[1], self.home_x[0])
         return (np.arctan2(x[:, 1], x[:, 0]) - home + np.pi) % (2 * np.pi) - np.pi
 
-    def _grasp_yaw(self, env_state, active, a, quat, yaw) -> np.ndarray:
-        """Hand yaw for grasping the active block: one of its four face-aligned yaws, the one
-        whose finger axis (the hand's long side, 20 cm) points across the direction to the
-        nearest other block (so the hand does not hit the tower or the other block), turning the
-        hand least."""
+    def _grasp_yaw(self, env_state, active, a, quat, yaw, q7) -> np.ndarray:
+        """Hand yaw for grasping the active block: one of its four face-aligned yaws; if a tower
+        stands within the hand's reach, one whose finger axis (the hand's long side, 20 cm) points
+        across the direction to it (the hand would hit it); then the one turning the hand least,
+        keeping the wrist joint away from its limits."""
+        p = self.p
         n = len(a)
         base = grasp_yaw(cube_yaw(quat))
         cands = base[:, None] + np.array([0.0, -np.pi / 2, np.pi / 2])[None]
         others = np.stack([env_state[:, b * BLOCK_STRIDE : b * BLOCK_STRIDE + 3] for b in range(3)], axis=1)
         d = others[:, :, :2] - a[:, None, :2]
         dist = np.linalg.norm(d, axis=2)
-        dist[np.arange(n), active] = np.inf
+        # Only blocks that reach above the hand's underside at the grasp (~5 cm above the TCP),
+        # i.e. a tower, and within reach of the hand's half-length, are in the way.
+        in_way = (others[:, :, 2] + p.block_size / 2 > a[:, None, 2] + p.hand_clearance) & (dist < p.hand_reach)
+        in_way[np.arange(n), active] = False
+        dist = np.where(in_way, dist, np.inf)
         near = d[np.arange(n), np.argmin(dist, axis=1)]
         ang = np.arctan2(near[:, 1], near[:, 0])
-        # Across enough (within 60 degrees of perpendicular), then the least rotation from now.
-        cost = (np.abs(np.cos(self.home_finger_angle + cands - ang[:, None])) > 0.5) + 0.1 * np.abs(cands - yaw[:, None])
+        across = np.abs(np.cos(self.home_finger_angle + cands - ang[:, None])) <= 0.5
+        # Across when something is in the way (within 60 degrees of perpendicular), then the least
+        # rotation from now.
+        cost = (in_way.any(axis=1)[:, None] & ~across) + 0.1 * np.abs(cands - yaw[:, None])
+        # The wrist (joint 7) turns the hand: keep it clear of its limits (the yaw IK then fails).
+        q7_pred = q7[:, None] - (cands - yaw[:, None])
+        wrist_ok = (q7_pred > JOINT_LOWER[6] + 0.35) & (q7_pred < JOINT_UPPER[6] - 0.35)
+        cost = cost + 2.0 * ~wrist_ok
         cost = np.where(np.abs(cands) <= MAX_YAW, cost, np.inf)
         return cands[np.arange(n), np.argmin(cost, axis=1)]
 
@@ -143,7 +157,7 @@ class StackBlocksExpert:
         #    down, then close.  Fingers not yet open (just released, or a missed grasp): open
         #    and rise in place first, so the hand never drags a block sideways.
         approach = ~grasped & ~done & ~placed
-        want_yaw = self._grasp_yaw(env_state, active, a, quat, yaw)
+        want_yaw = self._grasp_yaw(env_state, active, a, quat, yaw, agent_pos[:, 6])
         yaw_ok = np.abs(want_yaw - yaw) < p.yaw_tol
         d_xy = np.linalg.norm(tcp[:, :2] - a[:, :2], axis=1)
         above = a + z * p.approach_height
