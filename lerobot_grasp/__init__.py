@@ -3,8 +3,9 @@
 Importing this package registers the gymnasium ids (cheap, no LeRobot import):
 
 * ``lerobot_grasp/GraspCube-v0``
+* ``lerobot_grasp/StackBlocks-v0``
 
-LeRobot types (env type ``grasp_cube``, policy type ``grasp_expert``, ...) are registered by
+LeRobot types (env types ``grasp_cube``, ``stack_blocks``, policy types ``grasp_expert``, ``stack_expert``, ...) are registered by
 :mod:`lerobot_grasp.plugin`, which LeRobot's plugin discovery imports through the
 ``lerobot_env_grasp`` distribution with no flag (``lerobot-eval``, ``lerobot-train``, ...).
 """
