@@ -21,7 +21,7 @@ policy:
   actor_hidden_dims: [512, 256, 128]
   critic_hidden_dims: [512, 256, 128]
   num_learning_epochs: 5
-  num_mini_batches: 4
+  num_mini_batches: 8  # 40 gradient steps per iteration: the BC term gains from more (cheap on a GPU)
   learning_rate: 0.0003
   schedule: fixed  # the adaptive-KL rule shrinks the lr to 1e-5 against the BC term
   gamma: 0.99

@@ -292,3 +292,21 @@ def test_ppo_with_expert_bc_resumes_exactly_and_evaluates(tmp_path):
     p = _cli("lerobot-grasp-train", *TINY_STACK, "--max_iterations=1", "--expert=grasp_expert",
              f"--output_dir={tmp_path / 'bad'}")
     assert p.returncode != 0 and "stateless scripted experts" in p.stderr
+
+
+@pytest.mark.parametrize("name", ["stack_blocks_ppo.yaml", "stack_blocks_ppo_cpu.yaml"])
+def test_shipped_training_configs_parse(name, monkeypatch):
+    import draccus
+
+    from lerobot_grasp.scripts.train import TrainPPOConfig, _make_env
+
+    path = Path(__file__).resolve().parents[1] / "configs" / name
+    monkeypatch.setattr(sys, "argv", ["lerobot-grasp-train", f"--config_path={path}"])
+    cfg = draccus.parse(config_class=TrainPPOConfig, config_path=str(path), args=[])
+    cfg.validate()
+    assert cfg.env.type == "stack_blocks" and cfg.env.intermediate_starts and cfg.expert == "stack_expert"
+    assert cfg.bc_coef > 0 and cfg.policy.schedule == "fixed"
+    cfg.eval_episodes = 2
+    env = _make_env(cfg, 2, autoreset=False, evaluation=True)
+    assert env.unwrapped.cfg.intermediate_starts is False  # the trainer evaluates from scratch
+    env.close()
