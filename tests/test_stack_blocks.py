@@ -74,14 +74,14 @@ def test_success_detection_tower_toppled_and_held():
     place(env, 1, [(x, y, 0.025), (x, y, 0.075), (x + 0.1, y, 0.025)])
     # Misaligned: blue overhangs green by 3.5 cm and falls off.
     place(env, 2, [(x, y, 0.025), (x, y, 0.075), (x + 0.035, y, 0.125)])
-    infos = run(env, STILL, 40)
+    infos = run(env, STILL, 75)  # 3 s
     final = infos[-1]
     assert final["is_success"].tolist() == [True, False, False]
     assert final["num_stacked"].tolist() == [3, 2, 2]
     assert env._task.block_pos()[2, BLUE, 2] < 0.1  # really fell
     # Success needs the tower still for success_hold_steps steps: not at the first step.
     assert not infos[0]["is_success"][0] and infos[-1]["is_stacked3"][0]
-    np.testing.assert_allclose(env._task.block_pos()[0], tower, atol=1e-3)  # no creep over 1.6 s
+    np.testing.assert_allclose(env._task.block_pos()[0], tower, atol=1e-3)  # no creep over 3 s
     assert s == env.cfg.block_size
 
 

@@ -132,6 +132,9 @@ class StackBlocksEnv(ManipulationEnvConfig):
     episode_length: int = StackBlocksConfig().max_episode_steps
     action_mode: str = "ee_delta_pos_yaw"
     intermediate_starts: bool = False
+    #: Overrides the fraction of intermediate-stage starts of levels 1 and 2 (None: the task's
+    #: defaults, 0.5 and 0.6); only used with ``intermediate_starts``.
+    intermediate_fraction: float | None = None
     ENV_STATE_DIM: ClassVar[int] = StackBlocksTask.env_state_dim
     NUM_LEVELS: ClassVar[int] = len(StackBlocksConfig().levels)
 
@@ -141,9 +144,19 @@ class StackBlocksEnv(ManipulationEnvConfig):
                 f"env.randomization={self.randomization!r}: stack_blocks has no domain-randomisation presets; "
                 "leave it at 'none'"
             )
+        if self.intermediate_fraction is not None and not 0.0 <= self.intermediate_fraction <= 1.0:
+            raise ValueError(f"env.intermediate_fraction must be in [0, 1], got {self.intermediate_fraction}")
         super().__post_init__()
 
     def task_kwargs(self) -> dict:
         kw = super().task_kwargs()
         kw.pop("randomization")
-        return {**kw, "intermediate_starts": self.intermediate_starts}
+        kw["intermediate_starts"] = self.intermediate_starts
+        if self.intermediate_fraction is not None:
+            from lerobot_grasp.envs.tasks.stack_blocks import default_stack_levels
+
+            levels = default_stack_levels()
+            for lv in levels[1:]:
+                lv.intermediate_fraction = self.intermediate_fraction
+            kw["levels"] = levels
+        return kw

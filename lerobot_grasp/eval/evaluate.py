@@ -219,6 +219,6 @@ def env_kwargs_from_config(env_cfg, cfg_cls=GraspCubeConfig) -> dict:
     """Task-config fields that the LeRobot env config sets (not the level, DR or reset mode:
     evaluation sets those per condition, and always starts from scratch)."""
     kw = env_cfg.task_kwargs()
-    for k in ("curriculum_level", "randomization", "intermediate_starts"):
+    for k in ("curriculum_level", "randomization", "intermediate_starts", "levels"):
         kw.pop(k, None)
     return {k: v for k, v in kw.items() if k in {f.name for f in dataclasses.fields(cfg_cls)}}
