@@ -67,7 +67,7 @@ def test_gymnasium_env_checker_and_layout():
 def test_success_detection_tower_toppled_and_held():
     env = make_vec(3, curriculum_level=2)
     env.reset(seed=0)
-    s, x, y = 0.05, 0.5, 0.0
+    x, y = 0.5, 0.0
     tower = [(x, y, 0.025), (x, y, 0.075), (x, y, 0.125)]
     place(env, 0, tower)
     # Toppled: blue on the table next to the two-block tower.
@@ -82,7 +82,6 @@ def test_success_detection_tower_toppled_and_held():
     # Success needs the tower still for success_hold_steps steps: not at the first step.
     assert not infos[0]["is_success"][0] and infos[-1]["is_stacked3"][0]
     np.testing.assert_allclose(env._task.block_pos()[0], tower, atol=1e-3)  # no creep over 3 s
-    assert s == env.cfg.block_size
 
 
 def _held_on_tower_env():

@@ -140,7 +140,7 @@ class StackBlocksExpert:
         high_enough = a[:, 2] >= target[:, 2] + p.travel_clearance
         block_goal = np.where(
             aligned[:, None],
-            target + z * 0.0,
+            target,
             np.where(high_enough[:, None], target + z * p.hover_clearance,
                      np.column_stack([a[:, :2], np.maximum(a[:, 2], target[:, 2] + p.hover_clearance)])),
         )
