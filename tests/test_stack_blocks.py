@@ -287,10 +287,11 @@ def test_ppo_with_expert_bc_resumes_exactly_and_evaluates(tmp_path):
     rows = json.loads((out / "eval_info.json").read_text())["suites"]["levels"]
     assert [r["condition"] for r in rows] == ["level0", "level1", "level2"]
     assert {"success_rate", "grasp_rate", "stack2_rate", "stack3_rate"} <= set(rows[0])
-    # An expert that does not fit the task is refused with a clear message.
-    p = _cli("lerobot-grasp-train", *TINY_STACK, "--max_iterations=1", "--expert=grasp_expert",
-             f"--output_dir={tmp_path / 'bad'}")
-    assert p.returncode != 0 and "stateless scripted experts" in p.stderr
+    # An expert that cannot label arbitrary states is refused with a clear message.
+    from lerobot_grasp.rl.runner import make_expert
+
+    with pytest.raises(ValueError, match="stateless scripted experts"):
+        make_expert("grasp_expert")
 
 
 @pytest.mark.parametrize("name", ["stack_blocks_ppo.yaml", "stack_blocks_ppo_cpu.yaml"])
