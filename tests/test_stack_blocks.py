@@ -67,22 +67,21 @@ def test_gymnasium_env_checker_and_layout():
 def test_success_detection_tower_toppled_and_held():
     env = make_vec(3, curriculum_level=2)
     env.reset(seed=0)
-    s, x, y = 0.05, 0.5, 0.0
+    x, y = 0.5, 0.0
     tower = [(x, y, 0.025), (x, y, 0.075), (x, y, 0.125)]
     place(env, 0, tower)
     # Toppled: blue on the table next to the two-block tower.
     place(env, 1, [(x, y, 0.025), (x, y, 0.075), (x + 0.1, y, 0.025)])
     # Misaligned: blue overhangs green by 3.5 cm and falls off.
     place(env, 2, [(x, y, 0.025), (x, y, 0.075), (x + 0.035, y, 0.125)])
-    infos = run(env, STILL, 40)
+    infos = run(env, STILL, 75)  # 3 s
     final = infos[-1]
     assert final["is_success"].tolist() == [True, False, False]
     assert final["num_stacked"].tolist() == [3, 2, 2]
     assert env._task.block_pos()[2, BLUE, 2] < 0.1  # really fell
     # Success needs the tower still for success_hold_steps steps: not at the first step.
     assert not infos[0]["is_success"][0] and infos[-1]["is_stacked3"][0]
-    np.testing.assert_allclose(env._task.block_pos()[0], tower, atol=1e-3)  # no creep over 1.6 s
-    assert s == env.cfg.block_size
+    np.testing.assert_allclose(env._task.block_pos()[0], tower, atol=1e-3)  # no creep over 3 s
 
 
 def _held_on_tower_env():
@@ -288,7 +287,26 @@ def test_ppo_with_expert_bc_resumes_exactly_and_evaluates(tmp_path):
     rows = json.loads((out / "eval_info.json").read_text())["suites"]["levels"]
     assert [r["condition"] for r in rows] == ["level0", "level1", "level2"]
     assert {"success_rate", "grasp_rate", "stack2_rate", "stack3_rate"} <= set(rows[0])
-    # An expert that does not fit the task is refused with a clear message.
-    p = _cli("lerobot-grasp-train", *TINY_STACK, "--max_iterations=1", "--expert=grasp_expert",
-             f"--output_dir={tmp_path / 'bad'}")
-    assert p.returncode != 0 and "stateless scripted experts" in p.stderr
+    # An expert that cannot label arbitrary states is refused with a clear message.
+    from lerobot_grasp.rl.runner import make_expert
+
+    with pytest.raises(ValueError, match="stateless scripted experts"):
+        make_expert("grasp_expert")
+
+
+@pytest.mark.parametrize("name", ["stack_blocks_ppo.yaml", "stack_blocks_ppo_cpu.yaml"])
+def test_shipped_training_configs_parse(name, monkeypatch):
+    import draccus
+
+    from lerobot_grasp.scripts.train import TrainPPOConfig, _make_env
+
+    path = Path(__file__).resolve().parents[1] / "configs" / name
+    monkeypatch.setattr(sys, "argv", ["lerobot-grasp-train", f"--config_path={path}"])
+    cfg = draccus.parse(config_class=TrainPPOConfig, config_path=str(path), args=[])
+    cfg.validate()
+    assert cfg.env.type == "stack_blocks" and cfg.env.intermediate_starts and cfg.expert == "stack_expert"
+    assert cfg.bc_coef > 0 and cfg.policy.schedule == "fixed"
+    cfg.eval_episodes = 2
+    env = _make_env(cfg, 2, autoreset=False, evaluation=True)
+    assert env.unwrapped.cfg.intermediate_starts is False  # the trainer evaluates from scratch
+    env.close()
