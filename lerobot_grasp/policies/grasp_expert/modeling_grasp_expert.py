@@ -2,48 +2,19 @@
 
 from __future__ import annotations
 
-import torch
 from lerobot.policies.pretrained import PreTrainedPolicy
-from lerobot.utils.constants import ACTION, OBS_ENV_STATE, OBS_STATE
-from torch import Tensor, nn
 
 from lerobot_grasp.policies.experts.grasp_cube_expert import GraspCubeExpert, GraspExpertParams
+from lerobot_grasp.policies.experts.policy import ScriptedExpertMixin
 from lerobot_grasp.policies.grasp_expert.configuration_grasp_expert import GraspExpertConfig
 
 
-class GraspExpertPolicy(PreTrainedPolicy):
+class GraspExpertPolicy(ScriptedExpertMixin, PreTrainedPolicy):
     config_class = GraspExpertConfig
     name = "grasp_expert"
 
     def __init__(self, config: GraspExpertConfig, **kwargs) -> None:
         super().__init__(config)
         config.validate_features()
-        params = GraspExpertParams(
-            **{k: getattr(config, k) for k in GraspExpertParams.__dataclass_fields__}
-        )
-        self.expert = GraspCubeExpert(params)
-        # No weights; one placeholder parameter keeps optimisers and device moves well-defined.
-        self._placeholder = nn.Parameter(torch.zeros(1), requires_grad=False)
-
-    def get_optim_params(self) -> dict:
-        return self.parameters()
-
-    def reset(self) -> None:
-        self.expert.reset()
-
-    def forward(self, batch: dict[str, Tensor]) -> tuple[Tensor, dict]:
-        """MSE between the expert's action and the batch's (a measure, nothing to train)."""
-        pred = self.select_action(batch)
-        loss = torch.nn.functional.mse_loss(pred, batch[ACTION].to(pred))
-        return loss, {"mse": loss.item()}
-
-    @torch.no_grad()
-    def predict_action_chunk(self, batch: dict[str, Tensor], **kwargs) -> Tensor:
-        return self.select_action(batch)[:, None]
-
-    @torch.no_grad()
-    def select_action(self, batch: dict[str, Tensor], **kwargs) -> Tensor:
-        state = batch[OBS_STATE]
-        env_state = batch[OBS_ENV_STATE]
-        action = self.expert.act(state.detach().cpu().double().numpy(), env_state.detach().cpu().double().numpy())
-        return torch.as_tensor(action, dtype=torch.float32, device=state.device)
+        params = GraspExpertParams(**{k: getattr(config, k) for k in GraspExpertParams.__dataclass_fields__})
+        self._init_expert(GraspCubeExpert(params))
