@@ -22,6 +22,7 @@ from lerobot.envs.configs import EnvConfig
 
 import lerobot_grasp.plugin  # noqa: F401
 from lerobot_grasp.envs.configs import GraspCubeEnv
+from lerobot_grasp.scripts import run_cli
 
 SUITES = ("levels", "generalization", "all")
 
@@ -110,12 +111,7 @@ def eval_cli(cfg: EvalConfig) -> None:
 
 def main() -> None:
     logging.basicConfig(level=logging.WARNING)
-    try:
-        eval_cli()
-    except (ValueError, draccus.utils.ParsingError) as exc:
-        from lerobot_grasp.scripts.train import root_cause
-
-        raise SystemExit(f"lerobot-grasp-eval: error: {root_cause(exc)}") from None
+    run_cli("lerobot-grasp-eval", eval_cli)
 
 
 if __name__ == "__main__":

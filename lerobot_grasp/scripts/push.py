@@ -13,6 +13,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import draccus
+from lerobot_grasp.scripts import run_cli
 
 REPO_TYPES = ("auto", "dataset", "model")
 
@@ -58,15 +59,7 @@ def push_cli(cfg: PushConfig) -> str:
 
 def main() -> None:
     logging.basicConfig(level=logging.WARNING)
-    from lerobot_grasp.datasets.hub import HubError
-
-    try:
-        push_cli()
-    except (ValueError, FileNotFoundError, HubError, draccus.utils.ParsingError) as exc:
-        from lerobot_grasp.scripts.train import root_cause
-
-        exc = exc if isinstance(exc, HubError) else root_cause(exc)
-        raise SystemExit(f"lerobot-grasp-push: error: {exc}") from None
+    run_cli("lerobot-grasp-push", push_cli)
 
 
 if __name__ == "__main__":

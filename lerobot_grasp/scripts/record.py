@@ -22,6 +22,7 @@ from lerobot.envs.configs import EnvConfig
 
 import lerobot_grasp.plugin  # noqa: F401  (registers env and policy types)
 from lerobot_grasp.envs.configs import GraspCubeEnv
+from lerobot_grasp.scripts import run_cli
 
 
 @dataclass
@@ -130,15 +131,7 @@ def record_cli(cfg: RecordConfig) -> dict:
 
 def main() -> None:
     logging.basicConfig(level=logging.WARNING)
-    from lerobot_grasp.datasets.hub import HubError
-
-    try:
-        record_cli()
-    except (ValueError, FileExistsError, FileNotFoundError, RuntimeError, HubError, draccus.utils.ParsingError) as exc:
-        from lerobot_grasp.scripts.train import root_cause
-
-        exc = exc if isinstance(exc, HubError) else root_cause(exc)
-        raise SystemExit(f"lerobot-grasp-record: error: {exc}") from None
+    run_cli("lerobot-grasp-record", record_cli, errors=(FileExistsError, RuntimeError))
 
 
 if __name__ == "__main__":

@@ -12,6 +12,7 @@ from pathlib import Path
 
 import draccus
 from lerobot.configs import parser
+from lerobot_grasp.scripts import run_cli
 
 
 @dataclass
@@ -48,15 +49,7 @@ def replay_cli(cfg: ReplayConfig) -> dict:
 
 def main() -> None:
     logging.basicConfig(level=logging.WARNING)
-    from lerobot_grasp.datasets.hub import HubError
-
-    try:
-        replay_cli()
-    except (ValueError, FileNotFoundError, HubError, draccus.utils.ParsingError) as exc:
-        from lerobot_grasp.scripts.train import root_cause
-
-        exc = exc if isinstance(exc, HubError) else root_cause(exc)
-        raise SystemExit(f"lerobot-grasp-replay: error: {exc}") from None
+    run_cli("lerobot-grasp-replay", replay_cli)
 
 
 if __name__ == "__main__":

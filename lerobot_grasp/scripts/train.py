@@ -28,6 +28,7 @@ from lerobot.envs.utils import env_to_policy_features
 from lerobot.utils.constants import ACTION
 
 import lerobot_grasp.plugin  # noqa: F401  (registers env and policy types)
+from lerobot_grasp.scripts import run_cli
 from lerobot_grasp.envs.configs import GraspCubeEnv
 from lerobot_grasp.envs.curriculum import CurriculumConfig
 from lerobot_grasp.policies.grasp_ppo.configuration_grasp_ppo import GraspPPOConfig
@@ -277,21 +278,7 @@ def train_cli(cfg: TrainPPOConfig) -> None:
 def main() -> None:
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(message)s")
     logging.getLogger("lerobot_grasp").setLevel(logging.INFO)
-    from lerobot_grasp.datasets.hub import HubError
-
-    try:
-        train_cli()
-    except HubError as exc:
-        raise SystemExit(f"lerobot-grasp-train: error: {exc}") from None
-    except (ValueError, FileExistsError, FileNotFoundError, draccus.utils.ParsingError) as exc:
-        raise SystemExit(f"lerobot-grasp-train: error: {root_cause(exc)}") from None
-
-
-def root_cause(exc: BaseException) -> BaseException:
-    """The innermost cause (draccus wraps config validation errors in ParsingError)."""
-    while exc.__cause__ is not None:
-        exc = exc.__cause__
-    return exc
+    run_cli("lerobot-grasp-train", train_cli, errors=(FileExistsError,))
 
 
 if __name__ == "__main__":
