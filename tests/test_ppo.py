@@ -183,10 +183,10 @@ def test_shipped_policy_still_grasps(tmp_path):
     """policies/grasp_cube_ppo keeps working with the current env (a physics/obs regression guard)."""
     import lerobot_grasp.plugin  # noqa: F401
     from lerobot_grasp.envs.configs import GraspCubeEnv
-    from lerobot_grasp.eval.evaluate import Condition, LeRobotPolicyRunner, env_kwargs_from_config, run_condition
+    from lerobot_grasp.eval.evaluate import Condition, LeRobotPolicyRunner, run_condition
 
     env_cfg = GraspCubeEnv(action_mode="ee_delta_pos_yaw")
     path = Path(__file__).resolve().parents[1] / "policies" / "grasp_cube_ppo"
     runner = LeRobotPolicyRunner.from_pretrained(path, env_cfg, device="cpu")
-    row = run_condition(runner, Condition("level3", 3), 20, env_kwargs_from_config(env_cfg), seed=777)
+    row = run_condition(runner, Condition("level3", 3), 20, env_cfg, seed=777)
     assert row["success_rate"] >= 0.85, row

@@ -316,14 +316,11 @@ def test_shipped_stack_policy_still_stacks():
     """policies/stack_blocks_ppo keeps working with the current env (a physics/obs regression guard)."""
     import lerobot_grasp.plugin  # noqa: F401
     from lerobot_grasp.envs.configs import StackBlocksEnv
-    from lerobot_grasp.eval.evaluate import (Condition, LeRobotPolicyRunner, env_kwargs_from_config, run_condition,
-                                             task_classes)
+    from lerobot_grasp.eval.evaluate import Condition, LeRobotPolicyRunner, run_condition
 
     env_cfg = StackBlocksEnv()
     path = Path(__file__).resolve().parents[1] / "policies" / "stack_blocks_ppo"
     runner = LeRobotPolicyRunner.from_pretrained(path, env_cfg, device="cpu")
-    task = task_classes(env_cfg)
-    row = run_condition(runner, Condition("level2", 2, levels=None), 20, env_kwargs_from_config(env_cfg, task[1]),
-                        seed=777, task=task)
+    row = run_condition(runner, Condition("level2", 2, levels=None), 20, env_cfg, seed=777)
     # 78% [69, 85] over 100 held-out episodes when shipped; 20 episodes >= 50% is far above chance.
     assert row["success_rate"] >= 0.5, row

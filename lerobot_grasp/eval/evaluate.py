@@ -20,8 +20,6 @@ import torch
 from lerobot_grasp.envs.tasks.grasp_cube import (
     CurriculumLevel,
     DomainRandomization,
-    GraspCubeConfig,
-    GraspCubeTask,
     default_levels,
 )
 from lerobot_grasp.envs.vector_env import ManipulationVectorEnv
@@ -136,9 +134,12 @@ class LeRobotPolicyRunner:
         return action.to("cpu").numpy()
 
 
-def run_condition(runner: LeRobotPolicyRunner, cond: Condition, n_episodes: int, env_kwargs: dict,
-                  seed: int = HELDOUT_SEED, num_threads: int | None = None, task=None) -> dict:
-    task_cls, cfg_cls = task or (GraspCubeTask, GraspCubeConfig)
+def run_condition(runner: LeRobotPolicyRunner, cond: Condition, n_episodes: int, env_cfg,
+                  seed: int = HELDOUT_SEED, num_threads: int | None = None) -> dict:
+    """Run ``n_episodes`` held-out episodes of condition ``cond`` in the task behind the LeRobot env
+    config ``env_cfg`` (its task options; level, DR and reset mode come from ``cond``)."""
+    task_cls, cfg_cls = task_classes(env_cfg)
+    env_kwargs = env_kwargs_from_config(env_cfg)
     extra = {}
     if cond.levels is not None:
         extra["levels"] = cond.levels
@@ -215,9 +216,10 @@ def _plot(results: dict, path: Path) -> None:
     plt.close(fig)
 
 
-def env_kwargs_from_config(env_cfg, cfg_cls=GraspCubeConfig) -> dict:
+def env_kwargs_from_config(env_cfg) -> dict:
     """Task-config fields that the LeRobot env config sets (not the level, DR or reset mode:
     evaluation sets those per condition, and always starts from scratch)."""
+    cfg_cls = task_classes(env_cfg)[1]
     kw = env_cfg.task_kwargs()
     for k in ("curriculum_level", "randomization", "intermediate_starts", "levels"):
         kw.pop(k, None)

@@ -59,7 +59,6 @@ def evaluate(cfg: EvalConfig) -> dict:
 
     from lerobot_grasp.eval.evaluate import (
         LeRobotPolicyRunner,
-        env_kwargs_from_config,
         generalization_conditions,
         level_conditions,
         run_condition,
@@ -84,7 +83,6 @@ def evaluate(cfg: EvalConfig) -> dict:
         suites["levels"] = level_conditions(cfg.env.NUM_LEVELS, task_default_levels=not is_grasp_cube)
     if cfg.suite in ("generalization", "all") and is_grasp_cube:
         suites["generalization"] = generalization_conditions()
-    kwargs = env_kwargs_from_config(cfg.env, task[1])
     results = {"policy": name, "env": cfg.env.type, "action_mode": cfg.env.action_mode,
                "n_episodes": cfg.n_episodes, "seed": cfg.seed, "suites": {}}
     total = sum(len(v) for v in suites.values())
@@ -92,8 +90,8 @@ def evaluate(cfg: EvalConfig) -> dict:
         for suite, conds in suites.items():
             rows = []
             for cond in conds:
-                rows.append(run_condition(runner, cond, cfg.n_episodes, kwargs, seed=cfg.seed,
-                                          num_threads=cfg.num_threads, task=task))
+                rows.append(run_condition(runner, cond, cfg.n_episodes, cfg.env, seed=cfg.seed,
+                                          num_threads=cfg.num_threads))
                 bar.update(1)
                 bar.set_postfix_str(f"{cond.name}: {rows[-1]['success_rate'] * 100:.0f}%")
             results["suites"][suite] = rows
