@@ -2,6 +2,8 @@
 
     python benchmarks/bench_act_demos.py --demos 10 25 50 100 --steps 30000 --device cuda      # the figure
     python benchmarks/bench_act_demos.py --demos 2 4 --steps 2 --eval-episodes 2 --tiny --tag smoke  # a check
+    python benchmarks/bench_act_demos.py --obs state --device cpu --steps 4000 --lr 1e-4 --dim-model 256 --tag state_2core
+                                          # state-only ACT (no camera backbone): what a few CPU cores can train
 
 1. records ``max(--demos)`` scripted-expert episodes with both cameras (lerobot-grasp-record, the
    env options of configs/act_grasp_cube.yaml; reused when already there);
@@ -24,8 +26,7 @@ from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent
-ENV_ARGS = ["--env.type=grasp_cube", "--env.obs_type=pixels_state", "--env.image_size=96", "--env.curriculum_level=1",
-            "--env.action_mode=joint_pos"]
+ENV_COMMON = ["--env.type=grasp_cube", "--env.image_size=96", "--env.curriculum_level=1", "--env.action_mode=joint_pos"]
 TINY = ["--policy.dim_model=32", "--policy.dim_feedforward=64", "--policy.n_heads=2", "--policy.n_encoder_layers=1",
         "--policy.chunk_size=10", "--policy.n_action_steps=10"]
 
@@ -60,15 +61,23 @@ def main() -> None:
     p.add_argument("--workdir", type=Path, default=REPO / "outputs" / "bench_act_demos")
     p.add_argument("--tiny", action="store_true", help="a tiny ACT (for checking the script on a CPU)")
     p.add_argument("--tag", default="gpu")
+    p.add_argument("--obs", choices=["pixels", "state"], default="pixels",
+                   help="pixels: front+wrist cameras and robot state (the config's setting); state: robot state and "
+                        "the cube's pose (observation.environment_state), no camera backbone")
+    p.add_argument("--lr", type=float, default=None, help="ACT learning rate (the config's, 1e-5, when not given)")
+    p.add_argument("--dim-model", type=int, default=None, help="ACT transformer width (the config's, 512, when not given)")
     args = p.parse_args()
-    work = args.workdir
+    env_args = [*ENV_COMMON, f"--env.obs_type={'pixels_state' if args.obs == 'pixels' else 'state'}"]
+    act_args = ([f"--policy.optimizer_lr={args.lr}", f"--policy.optimizer_lr_backbone={args.lr}"] if args.lr else []) + \
+        ([f"--policy.dim_model={args.dim_model}"] if args.dim_model else [])
+    work = args.workdir / args.obs
     work.mkdir(parents=True, exist_ok=True)
     demos_root = work / "demos"
     n_max = max(args.demos)
     have = json.loads((demos_root / "meta" / "info.json").read_text())["total_episodes"] if demos_root.exists() else 0
     if have < n_max:
         print(f"recording {n_max} expert demonstrations (have {have})")
-        run([str(BIN / "lerobot-grasp-record"), "--policy.type=grasp_expert", *ENV_ARGS, f"--num_episodes={n_max}",
+        run([str(BIN / "lerobot-grasp-record"), "--policy.type=grasp_expert", *env_args, f"--num_episodes={n_max}",
              "--num_envs=25", "--dataset.repo_id=bench/act_demos", f"--dataset.root={demos_root}", "--seed=0",
              "--progress_bar=false", f"--resume={'true' if have else 'false'}"], work / "record.log")
     rows = []
@@ -80,11 +89,12 @@ def main() -> None:
                  f"--dataset.root={demos_root}", f"--dataset.episodes=[{','.join(map(str, range(n)))}]",
                  f"--steps={args.steps}", f"--batch_size={args.batch_size}", "--env_eval_freq=0",
                  f"--save_freq={args.steps}", f"--policy.device={args.device}", f"--output_dir={out}",
-                 "--num_workers=4" if not args.tiny else "--num_workers=0", *(TINY if args.tiny else [])],
+                 "--num_workers=4" if not args.tiny else "--num_workers=0", env_args[-1],
+                 *act_args, *(TINY if args.tiny else [])],
                 work / f"train_{n}.log")
         ev = work / f"eval_{n}"
         bs = min(args.eval_episodes, 25)
-        run([str(BIN / "lerobot-eval"), f"--policy.path={out / 'checkpoints' / 'last' / 'pretrained_model'}", *ENV_ARGS,
+        run([str(BIN / "lerobot-eval"), f"--policy.path={out / 'checkpoints' / 'last' / 'pretrained_model'}", *env_args,
              f"--eval.n_episodes={args.eval_episodes}", f"--eval.batch_size={bs}", "--eval.use_async_envs=false",
              f"--policy.device={args.device}", "--env.render_height=96", "--env.render_width=128", "--seed=100000",
              f"--output_dir={ev}"], work / f"eval_{n}.log")
@@ -93,8 +103,10 @@ def main() -> None:
         rows.append({"demos": n, "success_rate": k / overall["n_episodes"], "ci95": wilson(k, overall["n_episodes"]),
                      "eval_episodes": overall["n_episodes"], "avg_sum_reward": overall["avg_sum_reward"]})
         print(f"  {n} demos: success {100 * rows[-1]['success_rate']:.0f}%")
-    result = {"benchmark": "ACT success vs number of expert demonstrations (grasp_cube level 1, 96x96 front+wrist)",
-              "steps": args.steps, "batch_size": args.batch_size, "device": args.device, "tiny": args.tiny,
+    inputs = "96x96 front+wrist cameras + robot state" if args.obs == "pixels" else "robot state + cube pose, no cameras"
+    result = {"benchmark": f"ACT success vs number of expert demonstrations (grasp_cube level 1, {inputs})",
+              "obs": args.obs, "steps": args.steps, "batch_size": args.batch_size, "device": args.device, "tiny": args.tiny,
+              "lr": args.lr or 1e-5, "dim_model": args.dim_model or 512,
               "config": "configs/act_grasp_cube.yaml", "results": rows}
     dest = REPO / "docs" / "results" / f"act_demos_{args.tag}.json"
     dest.parent.mkdir(parents=True, exist_ok=True)
