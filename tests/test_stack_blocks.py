@@ -322,5 +322,6 @@ def test_shipped_stack_policy_still_stacks():
     path = Path(__file__).resolve().parents[1] / "policies" / "stack_blocks_ppo"
     runner = LeRobotPolicyRunner.from_pretrained(path, env_cfg, device="cpu")
     row = run_condition(runner, Condition("level2", 2, levels=None), 20, env_cfg, seed=777)
-    # 78% [69, 85] over 100 held-out episodes when shipped; 20 episodes >= 50% is far above chance.
-    assert row["success_rate"] >= 0.5, row
+    # 95% [89, 98] over 100 held-out episodes when shipped (and the seed-777 episodes here are
+    # neither its selection nor its test seeds); >= 70% of 20 rules out a regressed policy.
+    assert row["success_rate"] >= 0.7, row
