@@ -67,7 +67,8 @@ def main() -> None:
     p.add_argument("--lr", type=float, default=None, help="ACT learning rate (the config's, 1e-5, when not given)")
     p.add_argument("--dim-model", type=int, default=None, help="ACT transformer width (the config's, 512, when not given)")
     args = p.parse_args()
-    env_args = [*ENV_COMMON, f"--env.obs_type={'pixels_state' if args.obs == 'pixels' else 'state'}"]
+    obs_arg = f"--env.obs_type={'pixels_state' if args.obs == 'pixels' else 'state'}"
+    env_args = [*ENV_COMMON, obs_arg]
     act_args = ([f"--policy.optimizer_lr={args.lr}", f"--policy.optimizer_lr_backbone={args.lr}"] if args.lr else []) + \
         ([f"--policy.dim_model={args.dim_model}"] if args.dim_model else [])
     work = args.workdir / args.obs
@@ -89,7 +90,7 @@ def main() -> None:
                  f"--dataset.root={demos_root}", f"--dataset.episodes=[{','.join(map(str, range(n)))}]",
                  f"--steps={args.steps}", f"--batch_size={args.batch_size}", "--env_eval_freq=0",
                  f"--save_freq={args.steps}", f"--policy.device={args.device}", f"--output_dir={out}",
-                 "--num_workers=4" if not args.tiny else "--num_workers=0", env_args[-1],
+                 "--num_workers=4" if not args.tiny else "--num_workers=0", obs_arg,
                  *act_args, *(TINY if args.tiny else [])],
                 work / f"train_{n}.log")
         ev = work / f"eval_{n}"
