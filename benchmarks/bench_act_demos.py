@@ -21,6 +21,7 @@ import math
 import os
 import subprocess
 import sys
+import textwrap
 import time
 from pathlib import Path
 
@@ -129,10 +130,12 @@ def _plot(rows, path, title) -> None:
     fig, ax = plt.subplots(figsize=(5, 3.5))
     ax.errorbar(x, y, yerr=[lo, hi], marker="o", capsize=3)
     ax.set_xscale("log")
+    ax.set_xticks(x, [str(v) for v in x])
+    ax.minorticks_off()
     ax.set_xlabel("expert demonstrations")
     ax.set_ylabel("success rate (95% CI)")
     ax.set_ylim(0, 1.05)
-    ax.set_title(title, fontsize=8)
+    ax.set_title(textwrap.fill(title, 60), fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)
