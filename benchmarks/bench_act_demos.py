@@ -67,6 +67,8 @@ def main() -> None:
                         "the cube's pose (observation.environment_state), no camera backbone")
     p.add_argument("--lr", type=float, default=None, help="ACT learning rate (the config's, 1e-5, when not given)")
     p.add_argument("--dim-model", type=int, default=None, help="ACT transformer width (the config's, 512, when not given)")
+    p.add_argument("--merge", action="store_true",
+                   help="keep the rows of an existing act_demos_<tag>.json for the N not run now (same settings only)")
     args = p.parse_args()
     obs_arg = f"--env.obs_type={'pixels_state' if args.obs == 'pixels' else 'state'}"
     env_args = [*ENV_COMMON, obs_arg]
@@ -112,6 +114,15 @@ def main() -> None:
               "config": "configs/act_grasp_cube.yaml", "results": rows}
     dest = REPO / "docs" / "results" / f"act_demos_{args.tag}.json"
     dest.parent.mkdir(parents=True, exist_ok=True)
+    if args.merge and dest.exists():
+        old = json.loads(dest.read_text())
+        settings = ("obs", "steps", "batch_size", "device", "tiny", "lr", "dim_model")
+        differ = [k for k in settings if old.get(k) != result[k]]
+        if differ:
+            raise SystemExit(f"--merge: {dest} was made with other settings ({', '.join(differ)}); use another --tag")
+        ran = {r["demos"] for r in rows}
+        result["results"] = sorted([r for r in old["results"] if r["demos"] not in ran] + rows, key=lambda r: r["demos"])
+        rows = result["results"]
     dest.write_text(json.dumps(result, indent=1))
     _plot(rows, dest.with_suffix(".png"), result["benchmark"])
     print(f"wrote {dest}")

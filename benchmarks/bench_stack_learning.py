@@ -77,6 +77,13 @@ def plot(rows: list[dict], path: Path) -> None:
     plt.close(fig)
 
 
+def _write(path: Path, rows: list[dict]) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(".tmp")
+    tmp.write_text(json.dumps({"runs": rows}, indent=1))
+    tmp.replace(path)
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--from-state", type=Path, nargs="*", default=[], help="trainer_state*.json of finished runs")
@@ -84,13 +91,20 @@ def main() -> None:
     p.add_argument("--max-minutes", type=float, default=5.0)
     p.add_argument("--config", default="configs/stack_blocks_ppo_cpu.yaml")
     p.add_argument("--out", type=Path, default=Path("outputs/bench_stack_learning"))
+    p.add_argument("--eval-freq", type=int, default=10, help="iterations between the in-training stack-3 evaluations")
+    p.add_argument("--include", type=Path, nargs="*", default=[],
+                   help="summary JSONs written by this script earlier: their runs are kept in the output")
     p.add_argument("--json", type=Path, default=None)
     p.add_argument("--plot", type=Path, default=None)
     p.add_argument("extra", nargs="*", help="extra lerobot-grasp-train flags")
     args = p.parse_args()
-    if not args.from_state and not args.seeds:
-        p.error("give --from-state FILE... or --seeds N...")
+    if not args.from_state and not args.seeds and not args.include:
+        p.error("give --from-state FILE..., --seeds N... or --include JSON...")
     rows = []
+    for f in args.include:
+        if not f.is_file():
+            p.error(f"{f} does not exist")
+        rows.extend(json.loads(f.read_text())["runs"])
     for f in args.from_state:
         if not f.is_file():
             p.error(f"{f} does not exist")
@@ -98,18 +112,17 @@ def main() -> None:
     for seed in args.seeds:
         out = args.out / f"seed{seed}"
         cmd = [sys.executable, "-m", "lerobot_grasp.scripts.train", f"--config_path={args.config}",
-               f"--seed={seed}", f"--max_minutes={args.max_minutes}", "--eval_freq=10", "--progress_bar=false",
+               f"--seed={seed}", f"--max_minutes={args.max_minutes}", f"--eval_freq={args.eval_freq}", "--progress_bar=false",
                f"--output_dir={out}", *args.extra]
         subprocess.run(cmd, check=True, env=dict(os.environ, MUJOCO_GL=os.environ.get("MUJOCO_GL", "egl")))
         state = out / "checkpoints" / "last" / "training_state" / "trainer_state.json"
         rows.append(summarise(json.loads(state.read_text())["history"], f"seed{seed}"))
+        if args.json:  # keep what is done so far if a later seed is interrupted
+            _write(args.json, rows)
     for r in rows:
         print(json.dumps({k: v for k, v in r.items() if k != "curve"}), flush=True)
     if args.json:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        tmp = args.json.with_suffix(".tmp")
-        tmp.write_text(json.dumps({"runs": rows}, indent=1))
-        tmp.replace(args.json)
+        _write(args.json, rows)
     if args.plot:
         args.plot.parent.mkdir(parents=True, exist_ok=True)
         plot(rows, args.plot)
