@@ -12,7 +12,7 @@ export MUJOCO_GL="${MUJOCO_GL:-egl}"
 SAMPLES=(
   "grasp_cube_expert_cams|lerobot-grasp/grasp_cube_expert_cams|--env.type=grasp_cube --policy.type=grasp_expert --env.obs_type=pixels_state --env.image_size=96 --env.curriculum_level=1 --num_episodes=12 --num_envs=12 --seed=0"
   "grasp_cube_expert_state|lerobot-grasp/grasp_cube_expert_state|--env.type=grasp_cube --policy.type=grasp_expert --levels=[0,1,2,3] --num_episodes=40 --num_envs=20 --seed=0"
-  # "stack_blocks_expert_cams|lerobot-grasp/stack_blocks_expert_cams|--env.type=stack_blocks --policy.type=stack_expert --env.obs_type=pixels_state --env.image_size=96 --num_episodes=12 --num_envs=12 --seed=0"
+  "stack_blocks_expert_cams|lerobot-grasp/stack_blocks_expert_cams|--env.type=stack_blocks --policy.type=stack_expert --env.obs_type=pixels_state --env.image_size=96 --env.curriculum_level=2 --num_episodes=6 --num_envs=6 --seed=0"
 )
 
 tmp="$(mktemp -d outputs/.sample_datasets.XXXX 2>/dev/null || (mkdir -p outputs && mktemp -d outputs/.sample_datasets.XXXX))"

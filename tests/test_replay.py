@@ -79,3 +79,31 @@ def test_lerobot_dataset_viz_replays_our_dataset(tmp_path):
     assert rows["/observation.images.front"] == 125 and rows["/observation.images.wrist"] == 125
     for entity in ("/action", "/state", "/next.reward", "/next.success", "/next.done"):  # observation.state -> /state
         assert rows[entity] == 125
+
+
+def test_stack_blocks_sample_dataset_loads_and_replays_three_blocks(tmp_path):
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    from lerobot_grasp.viz.replay import replay_episode
+
+    root = REPO / "datasets" / "stack_blocks_expert_cams"
+    ds = LeRobotDataset("lerobot-grasp/stack_blocks_expert_cams", root=root)
+    assert ds.meta.total_episodes == 6 and ds.meta.total_frames == 6 * 375
+    eps = ds.meta.episodes
+    assert list(eps["success"]) == [True] * 6 and list(eps["curriculum_level"]) == [2] * 6
+    assert {"observation.images.front", "observation.images.wrist", "observation.environment_state"} <= set(ds.features)
+    last = ds[374]  # the last frame of episode 0: the expert's tower is finished and released
+    assert bool(last["next.success"]) and int(last["episode_index"]) == 0
+    assert tuple(last["observation.images.front"].shape) == (3, 96, 96)
+
+    out = tmp_path / "stack.rrd"
+    res = replay_episode("lerobot-grasp/stack_blocks_expert_cams", root, 2, output=out)
+    assert res["frames"] == 375 and res["cameras"] == ["front", "wrist"]
+    rows, _ = rrd_rows(out)
+    for body in ("red", "green", "blue", "hand"):
+        assert rows[f"/world/{body}"] == 375
+    for term in ("reach", "grasp", "lift", "carry", "place", "stack", "done", "total"):
+        assert rows[f"/plots/reward/{term}"] == 375
+    for flag in ("is_stacked2", "is_stacked3", "is_released", "is_success"):
+        assert rows[f"/plots/phase/{flag}"] == 375
+    assert rows["/cameras/front"] == 376
