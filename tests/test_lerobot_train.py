@@ -39,6 +39,25 @@ def test_act_config_trains_on_image_demos_and_evaluates_in_grasp_cube(tmp_path):
     _eval_ran(out, 2)
 
 
+def test_diffusion_config_trains_on_image_demos_and_evaluates_in_grasp_cube(tmp_path):
+    out = tmp_path / "dp"
+    proc = lerobot_train(
+        "--config_path=configs/diffusion_grasp_cube.yaml", "--steps=2", "--batch_size=2", "--env_eval_freq=2",
+        "--save_freq=2", "--eval.n_episodes=1", "--eval.batch_size=1", "--num_workers=0", "--log_freq=1",
+        "--policy.device=cpu", "--policy.down_dims=[16,32]", "--policy.horizon=8", "--policy.n_action_steps=4",
+        "--policy.diffusion_step_embed_dim=16", "--policy.spatial_softmax_num_keypoints=8",
+        "--env.episode_length=20", "--env.render_height=48", "--env.render_width=64", f"--output_dir={out}",
+    )
+    assert proc.returncode == 0, proc.stderr[-4000:]
+    pretrained = out / "checkpoints" / "last" / "pretrained_model"
+    cfg = json.loads((pretrained / "config.json").read_text())
+    assert cfg["type"] == "diffusion" and cfg["n_obs_steps"] == 2 and cfg["crop_shape"] == [84, 84]
+    assert set(cfg["input_features"]) == {"observation.state", "observation.environment_state",
+                                          "observation.images.front", "observation.images.wrist"}
+    assert (pretrained / "model.safetensors").is_file()
+    _eval_ran(out, 2)
+
+
 def test_grasp_ppo_bc_config_then_ppo_fine_tune_from_the_pretrained_dir(tmp_path):
     out = tmp_path / "bc"
     proc = lerobot_train(
