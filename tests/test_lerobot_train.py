@@ -20,42 +20,39 @@ def _eval_ran(out: Path, step: int) -> None:
     assert videos, f"no env evaluation at step {step} in {out}"
 
 
-def test_act_config_trains_on_image_demos_and_evaluates_in_grasp_cube(tmp_path):
-    out = tmp_path / "act"
-    proc = lerobot_train(
-        "--config_path=configs/act_grasp_cube.yaml", "--steps=2", "--batch_size=2", "--env_eval_freq=2",
-        "--save_freq=2", "--eval.n_episodes=1", "--eval.batch_size=1", "--num_workers=0", "--log_freq=1",
-        "--policy.device=cpu", "--policy.dim_model=32", "--policy.dim_feedforward=64", "--policy.n_heads=2",
-        "--policy.n_encoder_layers=1", "--policy.chunk_size=10", "--policy.n_action_steps=10",
-        "--env.episode_length=20", "--env.render_height=48", "--env.render_width=64", f"--output_dir={out}",
-    )
+# two steps of batch 2, one 20-step env evaluation at step 2, small renders: the pipeline, not a policy
+TINY_IMAGE_RUN = ["--steps=2", "--batch_size=2", "--env_eval_freq=2", "--save_freq=2", "--eval.n_episodes=1",
+                  "--eval.batch_size=1", "--num_workers=0", "--log_freq=1", "--policy.device=cpu",
+                  "--env.episode_length=20", "--env.render_height=48", "--env.render_width=64"]
+IMAGE_FEATURES = {"observation.state", "observation.environment_state", "observation.images.front",
+                  "observation.images.wrist"}
+
+
+def _train_tiny_image_policy(config: str, out: Path, *policy_args: str) -> dict:
+    """lerobot-train on the camera demos with a tiny policy; returns the saved policy config."""
+    proc = lerobot_train(f"--config_path={config}", *TINY_IMAGE_RUN, *policy_args, f"--output_dir={out}")
     assert proc.returncode == 0, proc.stderr[-4000:]
     pretrained = out / "checkpoints" / "last" / "pretrained_model"
-    cfg = json.loads((pretrained / "config.json").read_text())
-    assert cfg["type"] == "act"
-    assert set(cfg["input_features"]) == {"observation.state", "observation.environment_state",
-                                          "observation.images.front", "observation.images.wrist"}
-    assert cfg["input_features"]["observation.images.front"]["shape"] == [3, 96, 96]
+    assert (pretrained / "model.safetensors").is_file()
     _eval_ran(out, 2)
+    return json.loads((pretrained / "config.json").read_text())
+
+
+def test_act_config_trains_on_image_demos_and_evaluates_in_grasp_cube(tmp_path):
+    cfg = _train_tiny_image_policy(
+        "configs/act_grasp_cube.yaml", tmp_path / "act", "--policy.dim_model=32", "--policy.dim_feedforward=64",
+        "--policy.n_heads=2", "--policy.n_encoder_layers=1", "--policy.chunk_size=10", "--policy.n_action_steps=10")
+    assert cfg["type"] == "act"
+    assert set(cfg["input_features"]) == IMAGE_FEATURES
+    assert cfg["input_features"]["observation.images.front"]["shape"] == [3, 96, 96]
 
 
 def test_diffusion_config_trains_on_image_demos_and_evaluates_in_grasp_cube(tmp_path):
-    out = tmp_path / "dp"
-    proc = lerobot_train(
-        "--config_path=configs/diffusion_grasp_cube.yaml", "--steps=2", "--batch_size=2", "--env_eval_freq=2",
-        "--save_freq=2", "--eval.n_episodes=1", "--eval.batch_size=1", "--num_workers=0", "--log_freq=1",
-        "--policy.device=cpu", "--policy.down_dims=[16,32]", "--policy.horizon=8", "--policy.n_action_steps=4",
-        "--policy.diffusion_step_embed_dim=16", "--policy.spatial_softmax_num_keypoints=8",
-        "--env.episode_length=20", "--env.render_height=48", "--env.render_width=64", f"--output_dir={out}",
-    )
-    assert proc.returncode == 0, proc.stderr[-4000:]
-    pretrained = out / "checkpoints" / "last" / "pretrained_model"
-    cfg = json.loads((pretrained / "config.json").read_text())
+    cfg = _train_tiny_image_policy(
+        "configs/diffusion_grasp_cube.yaml", tmp_path / "dp", "--policy.down_dims=[16,32]", "--policy.horizon=8",
+        "--policy.n_action_steps=4", "--policy.diffusion_step_embed_dim=16", "--policy.spatial_softmax_num_keypoints=8")
     assert cfg["type"] == "diffusion" and cfg["n_obs_steps"] == 2 and cfg["crop_shape"] == [84, 84]
-    assert set(cfg["input_features"]) == {"observation.state", "observation.environment_state",
-                                          "observation.images.front", "observation.images.wrist"}
-    assert (pretrained / "model.safetensors").is_file()
-    _eval_ran(out, 2)
+    assert set(cfg["input_features"]) == IMAGE_FEATURES
 
 
 def test_grasp_ppo_bc_config_then_ppo_fine_tune_from_the_pretrained_dir(tmp_path):
