@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import os
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"
 
 # Offscreen rendering on machines without a display.
 if "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY"):

@@ -21,4 +21,4 @@ find_python312() {
 PY=$(find_python312)
 export UV_PYTHON="$PY"
 echo "[bootstrap] python: $PY; syncing .venv from uv.lock"
-"${UV[@]}" sync --frozen --quiet
+"${UV[@]}" sync --frozen --all-extras --quiet
