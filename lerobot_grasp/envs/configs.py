@@ -5,13 +5,12 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import ClassVar
 
-import gymnasium as gym
 from lerobot.configs import FeatureType, PolicyFeature
 from lerobot.envs.configs import EnvConfig
 from lerobot.utils.constants import ACTION, OBS_ENV_STATE, OBS_IMAGES, OBS_STATE
 
 from lerobot_grasp.envs.robot import ACTION_MODES, action_dim, robot_state_dim
-from lerobot_grasp.envs.tasks.grasp_cube import GraspCubeConfig, check_level
+from lerobot_grasp.envs.tasks.grasp_cube import GraspCubeConfig, GraspCubeTask, check_level
 from lerobot_grasp.envs.tasks.stack_blocks import StackBlocksConfig, StackBlocksTask
 from lerobot_grasp.envs.vector_env import CAMERAS, OBS_TYPES
 
@@ -20,28 +19,49 @@ VECTORIZATIONS = ("batched", "gym")
 
 @dataclass
 class ManipulationEnvConfig(EnvConfig):
-    """Fields shared by every lerobot_grasp task."""
+    """Fields shared by every lerobot_grasp task (LeRobot 0.7 simulator: see :mod:`lerobot_grasp.envs.sim`).
 
-    episode_length: int = 125  # control steps (at ``fps``)
+    ``action_mode``, ``obs_type`` and ``image_size`` left unset are taken from the policy of the
+    command line (``--policy.path``: its ``train_config.json`` or its features), else the task's
+    defaults; set to something the policy was not trained on, the config refuses in one line.
+    """
+
+    #: Control steps per episode (at ``fps``).
+    episode_length: int = 125
+    #: Curriculum level every env starts at (0 = easiest).
     curriculum_level: int = 0
-    obs_type: str = "state"  # state | pixels_state (adds front + wrist cameras)
-    action_mode: str = "joint_pos"  # joint_pos | joint_vel | ee_delta
-    randomization: str = "none"  # none | train | heldout (domain-randomisation preset)
-    image_size: int = 128
+    #: ``state`` (joints + object pose) | ``pixels_state`` (adds front + wrist cameras); unset: the policy's.
+    obs_type: str | None = None
+    #: joint_pos | joint_vel | ee_delta | ee_delta_pos | ee_delta_pos_yaw; unset: the policy's, else the task's.
+    action_mode: str | None = None
+    #: Domain-randomisation preset: none | train | heldout.
+    randomization: str = "none"
+    #: Camera image side for ``obs_type=pixels_state`` [px]; unset: the policy's, else 128.
+    image_size: int | None = None
+    #: Size of frames from ``render()`` (our own tools' videos) [px].
     render_height: int = 480
     render_width: int = 640
-    #: ``batched``: one VectorEnv stepping every env in MuJoCo's C threads (fast, default);
-    #: ``gym``: LeRobot's default Sync/AsyncVectorEnv over single envs.
+    #: ``obs_type=state``: a front-camera preview (``observation.images.front``, this side in px) for
+    #: the first ``preview_envs`` envs of a batch, black for the rest: LeRobot's videos need one.
+    preview_envs: int = 10
+    preview_size: int = 96
+    #: ``batched``: one VectorEnv stepping every env in MuJoCo's C threads (default);
+    #: ``gym``: LeRobot's per-env path (one gymnasium env per batch entry).
     vectorization: str = "batched"
+    #: MuJoCo threads of the batched engine (None: one per core).
     num_threads: int | None = None
     features: dict[str, PolicyFeature] = field(default_factory=dict)
     features_map: dict[str, str] = field(default_factory=dict)
 
     #: Set by each task.
-    ENV_STATE_DIM: ClassVar[int] = 0
     NUM_LEVELS: ClassVar[int] = 1
+    TASK_CLS: ClassVar[type | None] = None
+    DEFAULT_ACTION_MODE: ClassVar[str] = "joint_pos"
 
     def __post_init__(self) -> None:
+        from lerobot_grasp.envs.policy_contract import resolve_from_policy
+
+        resolve_from_policy(self)
         check_level(self.curriculum_level, self.NUM_LEVELS)
         if self.episode_length < 1:
             raise ValueError(f"env.episode_length must be >= 1 control steps, got {self.episode_length}")
@@ -53,22 +73,20 @@ class ManipulationEnvConfig(EnvConfig):
             raise ValueError(f"env.vectorization must be one of {VECTORIZATIONS}, got {self.vectorization!r}")
         if self.image_size < 16:
             raise ValueError(f"env.image_size must be >= 16, got {self.image_size}")
+        if self.preview_envs < 0 or self.preview_size < 16:
+            raise ValueError("env.preview_envs must be >= 0 and env.preview_size >= 16")
+        # The policy-side features (LeRobot keys), as the simulator's descriptor gives them.
         self.features = {
             ACTION: PolicyFeature(type=FeatureType.ACTION, shape=(action_dim(self.action_mode),)),
-            "agent_pos": PolicyFeature(type=FeatureType.STATE, shape=(robot_state_dim(self.action_mode),)),
-            "environment_state": PolicyFeature(type=FeatureType.ENV, shape=(self.ENV_STATE_DIM,)),
-        }
-        self.features_map = {
-            ACTION: ACTION,
-            "agent_pos": OBS_STATE,
-            "environment_state": OBS_ENV_STATE,
+            OBS_STATE: PolicyFeature(type=FeatureType.STATE, shape=(robot_state_dim(self.action_mode),)),
+            OBS_ENV_STATE: PolicyFeature(type=FeatureType.ENV, shape=(self.TASK_CLS.env_state_dim,)),
         }
         if self.obs_type == "pixels_state":
             for cam in CAMERAS:
-                self.features[f"pixels/{cam}"] = PolicyFeature(
+                self.features[f"{OBS_IMAGES}.{cam}"] = PolicyFeature(
                     type=FeatureType.VISUAL, shape=(self.image_size, self.image_size, 3)
                 )
-                self.features_map[f"pixels/{cam}"] = f"{OBS_IMAGES}.{cam}"
+        self.features_map = {key: key for key in self.features}
 
     @property
     def package_name(self) -> str:
@@ -95,14 +113,30 @@ class ManipulationEnvConfig(EnvConfig):
             "max_episode_steps": self.episode_length,
         }
 
-    def create_envs(self, n_envs: int, use_async_envs: bool = False):
-        if self.vectorization == "gym":
-            return super().create_envs(n_envs, use_async_envs=use_async_envs)
-        import lerobot_grasp  # noqa: F401  (gym ids)
+    def sim_settings(self) -> dict:
+        """LeRobot 0.7's simulator settings (``make_env``, ``--robot.type=sim``, ``lerobot-env-server``)."""
+        from lerobot_grasp.envs import sim
 
-        kwargs = {**self.gym_kwargs, "num_threads": self.num_threads}
-        vec = gym.make_vec(self.gym_id, num_envs=n_envs, vectorization_mode="vector_entry_point", **kwargs)
-        return {self.type: {0: vec}}
+        declared = sim.settings(
+            self.gym_id, self.fps, self.action_mode, self.obs_type, (self.image_size,) * 2, (self.preview_size,) * 2
+        )
+        kwargs = {**self.gym_kwargs, "preview_size": (self.preview_size,) * 2}
+        kwargs.pop("max_episode_steps")
+        if self.vectorization == "gym":
+            integration = {
+                "type": "gym",
+                "kwargs": {"gym_id": self.gym_id, "gym_kwargs": kwargs, "disable_env_checker": True},
+            }
+        else:
+            # Our own installed folder, not downloaded code: trusting it is trusting this package.
+            make_env_kwargs = {
+                "gym_id": self.gym_id, **kwargs, "preview_envs": self.preview_envs, "num_threads": self.num_threads
+            }
+            integration = {
+                "type": "envhub",
+                "kwargs": {"hub_path": sim.SIM_DIR, "trust_remote_code": True, "make_env_kwargs": make_env_kwargs},
+            }
+        return {**declared, **integration, "task": self.task}
 
 
 @EnvConfig.register_subclass("grasp_cube")
@@ -113,8 +147,8 @@ class GraspCubeEnv(ManipulationEnvConfig):
     task: str | None = "GraspCube-v0"
     fps: int = int(GraspCubeConfig().control_freq)
     episode_length: int = GraspCubeConfig().max_episode_steps
-    ENV_STATE_DIM: ClassVar[int] = 10
     NUM_LEVELS: ClassVar[int] = len(GraspCubeConfig().levels)
+    TASK_CLS: ClassVar[type] = GraspCubeTask
 
 
 @EnvConfig.register_subclass("stack_blocks")
@@ -130,13 +164,13 @@ class StackBlocksEnv(ManipulationEnvConfig):
     task: str | None = "StackBlocks-v0"
     fps: int = int(StackBlocksConfig().control_freq)
     episode_length: int = StackBlocksConfig().max_episode_steps
-    action_mode: str = "ee_delta_pos_yaw"
     intermediate_starts: bool = False
     #: Overrides the fraction of intermediate-stage starts of levels 1 and 2 (None: the task's
     #: defaults, 0.5 and 0.6); only used with ``intermediate_starts``.
     intermediate_fraction: float | None = None
-    ENV_STATE_DIM: ClassVar[int] = StackBlocksTask.env_state_dim
     NUM_LEVELS: ClassVar[int] = len(StackBlocksConfig().levels)
+    TASK_CLS: ClassVar[type] = StackBlocksTask
+    DEFAULT_ACTION_MODE: ClassVar[str] = "ee_delta_pos_yaw"
 
     def __post_init__(self) -> None:
         if self.randomization != "none":

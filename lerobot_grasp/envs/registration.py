@@ -15,8 +15,8 @@ TASKS = {
     "lerobot_grasp/StackBlocks-v0": (StackBlocksTask, StackBlocksConfig),
 }
 
-_ENV_KWARGS = {"obs_type", "image_size", "render_mode", "render_size"}
-_VEC_KWARGS = _ENV_KWARGS | {"render_env_ids", "num_threads", "autoreset"}
+_ENV_KWARGS = {"obs_type", "image_size", "render_mode", "render_size", "preview_size"}
+_VEC_KWARGS = _ENV_KWARGS | {"render_env_ids", "num_threads", "autoreset", "preview_envs", "lerobot_metrics"}
 
 
 def _split_kwargs(task_cfg_cls, kwargs: dict, allowed: set[str]):

@@ -49,6 +49,9 @@ class ManipulationVectorEnv(VectorEnv):
         render_env_ids: list[int] | None = None,
         num_threads: int | None = None,
         autoreset: bool = True,
+        preview_envs: int = 0,
+        preview_size: tuple[int, int] = (96, 96),
+        lerobot_metrics: bool = False,
     ) -> None:
         if obs_type not in OBS_TYPES:
             raise ValueError(f"obs_type must be one of {OBS_TYPES}, got {obs_type!r}")
@@ -65,7 +68,19 @@ class ManipulationVectorEnv(VectorEnv):
         self.render_size = tuple(render_size)
         self.render_env_ids = list(render_env_ids) if render_env_ids is not None else list(range(min(self.num_envs, 10)))
         self.autoreset = autoreset
-        self.metadata = dict(self.metadata, render_fps=int(round(task_cfg.control_freq)))
+        #: ``obs_type=state``: a front-camera preview ``pixels["front"]`` for the first
+        #: ``preview_envs`` envs (black for the rest), for videos of state-only rollouts.
+        self.preview_envs = min(int(preview_envs), self.num_envs) if obs_type == "state" else 0
+        self.preview_size = tuple(preview_size)
+        #: Add ``info["metrics"]`` (per-env phase flags), which LeRobot 0.7 records per episode.
+        self.lerobot_metrics = lerobot_metrics
+        self._metric_keys = dict(task_cls.eval_metrics) if lerobot_metrics else {}
+        self._ever = {name: np.zeros(self.num_envs, dtype=bool) for name in self._metric_keys}
+        self.metadata = dict(
+            self.metadata,
+            render_fps=int(round(task_cfg.control_freq)),
+            autoreset_mode=AutoresetMode.SAME_STEP if autoreset else AutoresetMode.DISABLED,
+        )
         self._max_episode_steps = task_cfg.max_episode_steps
         self.task_description = self._task.description
         #: Task name, as LeRobot envs expose it (``env.call("task")``).
@@ -92,6 +107,10 @@ class ManipulationVectorEnv(VectorEnv):
             h, w = self.image_size
             spaces["pixels"] = gym.spaces.Dict(
                 {cam: gym.spaces.Box(0, 255, (h, w, 3), dtype=np.uint8) for cam in CAMERAS}
+            )
+        elif self.preview_envs:
+            spaces["pixels"] = gym.spaces.Dict(
+                {"front": gym.spaces.Box(0, 255, (*self.preview_size, 3), dtype=np.uint8)}
             )
         self.single_observation_space = gym.spaces.Dict(spaces)
         self.observation_space = gym.vector.utils.batch_space(self.single_observation_space, n)
@@ -210,6 +229,8 @@ class ManipulationVectorEnv(VectorEnv):
         self.sim.forward(ids)
         self.episodes[ids] += 1
         self.elapsed[ids] = 0
+        for ever in self._ever.values():
+            ever[ids] = False
 
     # ------------------------------------------------------------------ step
     def _validate_action(self, actions) -> np.ndarray:
@@ -246,6 +267,10 @@ class ManipulationVectorEnv(VectorEnv):
         truncated = (self.elapsed >= self._max_episode_steps) & ~terminated
         obs = self._observe()
         info["curriculum_level"] = self.levels.copy()
+        if self._ever:  # LeRobot 0.7 keeps each metric's last value of an episode: report "ever"
+            for name, key in self._metric_keys.items():
+                self._ever[name] |= info[key].astype(bool)
+            info["metrics"] = {name: ever.astype(np.float32) for name, ever in self._ever.items()}
         done = terminated | truncated
         if self.autoreset and done.any():
             ids = np.flatnonzero(done)
@@ -267,6 +292,10 @@ class ManipulationVectorEnv(VectorEnv):
         }
         if self.obs_type == "pixels_state":
             obs["pixels"] = self.render_cameras()
+        elif self.preview_envs:
+            frames = np.zeros((self.num_envs, *self.preview_size, 3), dtype=np.uint8)
+            frames[: self.preview_envs] = self.sim.render(np.arange(self.preview_envs), "front", *self.preview_size)
+            obs["pixels"] = {"front": frames}
         return obs
 
     def render_cameras(self, env_ids=None, cameras=CAMERAS, size=None) -> dict[str, np.ndarray]:

@@ -25,13 +25,9 @@ from lerobot_grasp.envs.tasks.grasp_cube import (
 from lerobot_grasp.envs.vector_env import ManipulationVectorEnv
 
 HELDOUT_SEED = 20_000_000
-#: Metric name -> info key, for tasks that do not declare ``eval_metrics``.
-DEFAULT_METRICS = {"success": "is_success", "grasp": "is_grasped", "lift": "is_lifted", "hold": "is_held"}
-METRICS = tuple(DEFAULT_METRICS)
-
-
 def task_metrics(task_cls) -> dict[str, str]:
-    return dict(getattr(task_cls, "eval_metrics", DEFAULT_METRICS))
+    """Metric name -> info key of a task (every task declares ``eval_metrics``)."""
+    return dict(task_cls.eval_metrics)
 
 
 def task_classes(env_cfg):
@@ -179,7 +175,7 @@ def write_report(results: dict, out_dir: Path) -> None:
     lines = [f"# Evaluation: {results['policy']}", "", f"env: `{results['env']}`, {results['n_episodes']} episodes per "
              f"condition, held-out seeds from {results['seed']}, deterministic actions.", ""]
     for suite, rows in results["suites"].items():
-        metrics = rows[0].get("metrics", METRICS) if rows else METRICS
+        metrics = rows[0]["metrics"] if rows else []
         lines += [f"## {suite}", "", "| condition | " + " | ".join(metrics) + " |", "|---" * (len(metrics) + 1) + "|"]
         for r in rows:
             cells = [f"{r[f'{m}_rate'] * 100:.0f}% [{r[f'{m}_ci95'][0] * 100:.0f}, {r[f'{m}_ci95'][1] * 100:.0f}]" for m in metrics]
@@ -197,7 +193,7 @@ def _plot(results: dict, path: Path) -> None:
     import matplotlib.pyplot as plt
 
     rows = [r for rows in results["suites"].values() for r in rows]
-    metrics = rows[0].get("metrics", METRICS) if rows else METRICS
+    metrics = rows[0]["metrics"] if rows else []
     fig, ax = plt.subplots(figsize=(max(6, 1.3 * len(rows)), 4))
     width = 0.8 / len(metrics)
     x = np.arange(len(rows))

@@ -188,6 +188,13 @@ class GraspCubeTask:
 
     description = TASK_DESCRIPTION
     env_state_dim = 10  # cube pos (3), quat (4), cube - TCP (3)
+    #: ``lerobot-grasp-eval`` / LeRobot ``info["metrics"]``: name -> info key ("happened in the episode").
+    eval_metrics = {"success": "is_success", "grasp": "is_grasped", "lift": "is_lifted", "hold": "is_held"}
+    #: Names of the ``environment_state`` components (datasets, LeRobot descriptor, ROS 2 adapter).
+    env_state_names = (
+        ["cube.x", "cube.y", "cube.z", "cube.qw", "cube.qx", "cube.qy", "cube.qz"]
+        + [f"cube_minus_tcp.{a}" for a in "xyz"]
+    )
 
     def __init__(self, cfg: GraspCubeConfig) -> None:
         cfg.validate()

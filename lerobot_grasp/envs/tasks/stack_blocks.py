@@ -185,6 +185,17 @@ class StackBlocksTask:
     #: position - its target (3); then the active block: position - TCP (3), position - target (3),
     #: one-hot of the active block (green, blue, none: tower complete) (3), grasped flag (1).
     env_state_dim = 3 * 13 + 10
+    env_state_names = [
+        f"{block}{part}"
+        for block in ("red", "green", "blue")
+        for part in (
+            [f".{a}" for a in "xyz"] + [f".q{a}" for a in "wxyz"]
+            + [f"_minus_tcp.{a}" for a in "xyz"] + [f"_minus_target.{a}" for a in "xyz"]
+        )
+    ] + (
+        [f"active_minus_tcp.{a}" for a in "xyz"] + [f"active_minus_target.{a}" for a in "xyz"]
+        + ["active.green", "active.blue", "active.none", "active.grasped"]
+    )
     #: Task arrays that ``ManipulationVectorEnv.state_dict`` saves for exact resume.
     stateful = ("hold_count", "success", "base_xy", "levels", "fresh", "fresh_held")
     #: ``lerobot-grasp-eval`` metrics: name -> info key (rate of "happened in the episode").

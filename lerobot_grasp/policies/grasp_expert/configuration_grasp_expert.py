@@ -7,14 +7,17 @@ from dataclasses import dataclass, field
 from lerobot.configs import NormalizationMode, PreTrainedConfig
 from lerobot.optim import AdamWConfig
 
-from lerobot_grasp.policies.common import SingleStepPolicyConfig, identity_normalization
+from lerobot_grasp.policies.common import ScriptedExpertConfigMixin, SingleStepPolicyConfig, identity_normalization
 from lerobot.utils.constants import OBS_ENV_STATE, OBS_STATE
 
 
 @PreTrainedConfig.register_subclass("grasp_expert")
 @dataclass
-class GraspExpertConfig(SingleStepPolicyConfig, PreTrainedConfig):
+class GraspExpertConfig(ScriptedExpertConfigMixin, SingleStepPolicyConfig, PreTrainedConfig):
     """Waypoints and tolerances of the scripted expert (see ``GraspExpertParams``)."""
+
+    ACTION_MODE = "joint_pos"
+    TASK_CLS_PATH = "lerobot_grasp.envs.tasks.grasp_cube:GraspCubeTask"
 
     pregrasp_height: float = 0.10
     grasp_depth: float = 0.0

@@ -8,7 +8,7 @@ from lerobot.configs import NormalizationMode, PreTrainedConfig
 from lerobot.optim import AdamWConfig
 from lerobot.utils.constants import OBS_ENV_STATE, OBS_STATE
 
-from lerobot_grasp.policies.common import SingleStepPolicyConfig, identity_normalization
+from lerobot_grasp.policies.common import ScriptedExpertConfigMixin, SingleStepPolicyConfig, identity_normalization
 from lerobot_grasp.policies.experts.stack_blocks_expert import StackExpertParams
 
 _DEFAULTS = StackExpertParams()
@@ -16,8 +16,11 @@ _DEFAULTS = StackExpertParams()
 
 @PreTrainedConfig.register_subclass("stack_expert")
 @dataclass
-class StackExpertConfig(SingleStepPolicyConfig, PreTrainedConfig):
+class StackExpertConfig(ScriptedExpertConfigMixin, SingleStepPolicyConfig, PreTrainedConfig):
     """Heights and tolerances of the scripted expert (see ``StackExpertParams``)."""
+
+    ACTION_MODE = "ee_delta_pos_yaw"
+    TASK_CLS_PATH = "lerobot_grasp.envs.tasks.stack_blocks:StackBlocksTask"
 
     approach_height: float = _DEFAULTS.approach_height
     safe_height: float = _DEFAULTS.safe_height

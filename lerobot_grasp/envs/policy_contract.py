@@ -1,0 +1,118 @@
+"""The env takes the action mode and observation type the policy of the command line declares.
+
+``lerobot-eval --policy.path=P --env.type=grasp_cube`` must work with no further flag for every
+policy we ship or train: PPO in ``ee_delta_pos_yaw``, ACT / Diffusion on camera demos.  A
+LeRobot env config is parsed before the policy, so the env config reads the policy directory
+named by ``--policy.path`` (LeRobot's own ``parser.get_path_arg``) itself:
+
+1. ``train_config.json``'s ``env`` section, when the policy was trained on a lerobot_grasp env
+   (our trainer, or ``lerobot-train`` with env evaluation): ``action_mode``, ``obs_type``,
+   ``image_size`` -- and its env type, which must be this one;
+2. else ``config.json``'s features: camera inputs -> ``pixels_state`` at their size; the action
+   dimension -> the action mode (8 -> ``joint_pos``: the datasets' and robot's joint targets).
+
+Only plain JSON is read (never a pickle); a path that is not a local folder (a Hub repo id) is
+looked up in the local Hub cache only.  A field set on the command line that contradicts the
+policy raises one line naming the flag.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from lerobot_grasp.envs.robot import ACTION_MODES, action_dim
+
+_FIELDS = ("action_mode", "obs_type", "image_size")
+_MODE_BY_DIM = {action_dim(m): m for m in reversed(ACTION_MODES)}  # 8 -> joint_pos
+
+
+def _policy_dir() -> Path | None:
+    from lerobot.configs import parser
+
+    path = parser.get_path_arg("policy")
+    if not path:
+        return None
+    if Path(path).is_dir():
+        return Path(path)
+    try:  # a Hub repo id: only what is already cached (no network while parsing a config)
+        from huggingface_hub import snapshot_download
+
+        return Path(snapshot_download(path, local_files_only=True, allow_patterns=["*.json"]))
+    except Exception:
+        return None
+
+
+def _read_json(path: Path) -> dict | None:
+    try:
+        return json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+
+
+def declared_by_policy(env_type: str, policy_dir: Path) -> tuple[dict, str]:
+    """What the policy in ``policy_dir`` was trained with: ({field: value}, where it was read)."""
+    train = _read_json(policy_dir / "train_config.json") or {}
+    env = train.get("env") or {}
+    if env.get("type") in ("grasp_cube", "stack_blocks"):
+        if env["type"] != env_type:
+            raise ValueError(
+                f"the policy at {policy_dir} was trained on --env.type={env['type']}, not {env_type}: "
+                f"pass --env.type={env['type']}"
+            )
+        return {k: env[k] for k in _FIELDS if env.get(k) is not None}, f"{policy_dir / 'train_config.json'}"
+    cfg = _read_json(policy_dir / "config.json") or {}
+    out: dict = {}
+    action = (cfg.get("output_features") or {}).get("action") or {}
+    if action.get("shape"):
+        mode = _MODE_BY_DIM.get(int(action["shape"][0]))
+        if mode is not None:
+            out["action_mode"] = mode
+    images = {k: v for k, v in (cfg.get("input_features") or {}).items() if k.startswith("observation.images.")}
+    if images:
+        out["obs_type"] = "pixels_state"
+        shape = next(iter(images.values())).get("shape") or []
+        if len(shape) == 3:
+            out["image_size"] = int(shape[-1])
+    elif cfg.get("input_features"):
+        out["obs_type"] = "state"
+    return out, f"{policy_dir / 'config.json'}"
+
+
+def _declared_by_type() -> tuple[dict, str]:
+    """A scripted expert named by ``--policy.type`` drives one action mode."""
+    from lerobot.configs import PreTrainedConfig, parser
+
+    from lerobot_grasp.policies.common import ScriptedExpertConfigMixin
+
+    name = parser.get_type_arg("policy")
+    try:
+        cls = PreTrainedConfig.get_choice_class(name) if name else None
+    except KeyError:
+        return {}, ""
+    if cls is None or not issubclass(cls, ScriptedExpertConfigMixin):
+        return {}, ""
+    return {"action_mode": cls.ACTION_MODE, "obs_type": None}, f"--policy.type={name}"
+
+
+def resolve_from_policy(env_cfg) -> None:
+    """Fill ``env_cfg``'s unset action_mode / obs_type / image_size from the policy, else the defaults."""
+    policy_dir = _policy_dir()
+    declared, source = declared_by_policy(env_cfg.type, policy_dir) if policy_dir else _declared_by_type()
+    if declared:
+        declared = {k: v for k, v in declared.items() if v is not None}
+        for name, value in declared.items():
+            given = getattr(env_cfg, name)
+            if given is None:
+                setattr(env_cfg, name, value)
+            elif given != value:
+                raise ValueError(
+                    f"--env.{name}={given}, but the policy ({source}) was trained with {name}={value}: "
+                    f"drop --env.{name} or pass --env.{name}={value}"
+                )
+    if env_cfg.action_mode is None:
+        env_cfg.action_mode = env_cfg.DEFAULT_ACTION_MODE
+    if env_cfg.obs_type is None:
+        env_cfg.obs_type = "state"
+    if env_cfg.image_size is None:
+        env_cfg.image_size = 128
