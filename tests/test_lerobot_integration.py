@@ -28,10 +28,46 @@ def test_registries_after_plugin_import():
     assert "grasp_expert" in PreTrainedConfig.get_known_choices()
     cfg = EnvConfig.get_choice_class("grasp_cube")(obs_type="pixels_state", image_size=96)
     assert cfg.gym_id == "lerobot_grasp/GraspCube-v0"
-    assert cfg.features["pixels/front"].shape == (96, 96, 3)
-    assert cfg.features_map["pixels/wrist"] == "observation.images.wrist"
-    assert cfg.features_map["environment_state"] == "observation.environment_state"
-    assert cfg.curriculum_level == 0
+    assert cfg.features["observation.images.front"].shape == (96, 96, 3)
+    assert cfg.features["observation.environment_state"].shape == (10,)
+    assert cfg.curriculum_level == 0 and cfg.action_mode == "joint_pos"
+    settings = cfg.sim_settings()
+    assert settings["type"] == "envhub" and settings["control_mode"] == "position"
+    assert settings["kwargs"]["trust_remote_code"] and Path(settings["kwargs"]["hub_path"], "env.py").is_file()
+    assert settings["action_names"][:2] == ["joint1.pos", "joint2.pos"] and settings["action_names"][-1] == "gripper.pos"
+    assert settings["features"]["observation.images.wrist"] == (96, 96, 3)
+
+
+def test_lerobot_make_env_steps_one_batched_simulation():
+    """LeRobot 0.7's make_env builds ONE ManipulationVectorEnv for the batch (vector_env_fns), no autoreset."""
+    import numpy as np
+    from gymnasium.vector import AutoresetMode
+    from lerobot.envs import make_env
+
+    from lerobot_grasp.envs.configs import StackBlocksEnv
+    from lerobot_grasp.envs.vector_env import ManipulationVectorEnv
+
+    envs = make_env(StackBlocksEnv(episode_length=3), n_envs=3)
+    env = envs["StackBlocks-v0"][0]
+    try:
+        d = env.descriptor
+        assert d.control_mode == "delta" and d.robot_type == "panda" and d.fps == 25
+        assert d.action_feature.names == ("ee.dx", "ee.dy", "ee.dz", "ee.dyaw", "gripper.pos")
+        state = next(f for f in d.features if f.name == "observation.state")
+        assert state.names[:2] == ("joint1.pos", "joint2.pos") and state.names[-1] == "prev_action.gripper.pos"
+        obs, info = env.reset(seed=[5, 6, 7])
+        assert len(env._envs) == 1 and isinstance(env._envs[0], ManipulationVectorEnv)
+        assert env._envs[0].metadata["autoreset_mode"] is AutoresetMode.DISABLED
+        assert obs["observation.environment_state"].shape == (3, 49)
+        # state-only: a preview frame for LeRobot's videos, rendered for the first preview_envs envs
+        assert obs["observation.images.front"].shape == (3, 96, 96, 3) and obs["observation.images.front"][0].any()
+        assert info["task"][0] == "Stack the green block on the red block, then the blue block on the green block."
+        for _ in range(3):
+            obs, reward, term, trunc, info = env.step(np.zeros((3, 5), dtype=np.float32))
+        assert trunc.all() and set(info["metrics"]) == {"success", "grasp", "lift", "stack2", "stack3"}
+        assert env.call("_max_episode_steps") == (3, 3, 3)
+    finally:
+        env.close()
 
 
 def test_env_config_rejects_bad_values():
