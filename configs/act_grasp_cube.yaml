@@ -34,5 +34,5 @@ eval:
   n_episodes: 20
   batch_size: 10           # envs in one batched grasp_cube env (0 would start async workers)
   use_async_envs: false
-wandb:
+trackio:   # LeRobot 0.7 (was wandb in 0.6): off, no Space needed
   enable: false

@@ -28,5 +28,5 @@ eval:
   n_episodes: 20
   batch_size: 20
   use_async_envs: false
-wandb:
+trackio:   # LeRobot 0.7 (was wandb in 0.6): off, no Space needed
   enable: false

@@ -92,7 +92,8 @@ def test_push_failing_midway_is_reported_and_a_retry_completes(tmp_path):
     repo = HUB.hub.repos[("dataset", "tester/flaky")]
     assert "v3.0" not in repo.tags  # nothing claims to be a complete dataset
     assert all("meta/info.json" not in files for _, files, _ in repo.commits)
-    with pytest.raises(Exception, match="(?i)tag|version|revision"):
+    # LeRobot 0.6 refused the untagged repo; 0.7 finds no meta/info.json in it: either way not loadable
+    with pytest.raises(Exception, match=r"(?i)tag|version|revision|meta/info\.json"):
         LeRobotDataset("tester/flaky", root=tmp_path / "too_early")
     push_dataset("tester/flaky", src)  # the retry
     assert "v3.0" in repo.tags

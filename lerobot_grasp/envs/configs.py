@@ -15,6 +15,7 @@ from lerobot_grasp.envs.tasks.stack_blocks import StackBlocksConfig, StackBlocks
 from lerobot_grasp.envs.vector_env import CAMERAS, OBS_TYPES
 
 VECTORIZATIONS = ("batched", "gym")
+STATE_LAYOUTS = ("split", "joined")
 
 
 @dataclass
@@ -50,6 +51,10 @@ class ManipulationEnvConfig(EnvConfig):
     vectorization: str = "batched"
     #: MuJoCo threads of the batched engine (None: one per core).
     num_threads: int | None = None
+    #: ``split``: ``observation.state`` + ``observation.environment_state``; ``joined``: the object
+    #: state appended to ``observation.state`` (a LeRobot Robot has one state vector). Unset: joined
+    #: as ``--robot.type=sim``'s env or for a policy trained on joined states, else split.
+    state_layout: str | None = None
     features: dict[str, PolicyFeature] = field(default_factory=dict)
     features_map: dict[str, str] = field(default_factory=dict)
 
@@ -75,12 +80,16 @@ class ManipulationEnvConfig(EnvConfig):
             raise ValueError(f"env.image_size must be >= 16, got {self.image_size}")
         if self.preview_envs < 0 or self.preview_size < 16:
             raise ValueError("env.preview_envs must be >= 0 and env.preview_size >= 16")
+        if self.state_layout not in STATE_LAYOUTS:
+            raise ValueError(f"env.state_layout must be one of {STATE_LAYOUTS}, got {self.state_layout!r}")
         # The policy-side features (LeRobot keys), as the simulator's descriptor gives them.
-        self.features = {
-            ACTION: PolicyFeature(type=FeatureType.ACTION, shape=(action_dim(self.action_mode),)),
-            OBS_STATE: PolicyFeature(type=FeatureType.STATE, shape=(robot_state_dim(self.action_mode),)),
-            OBS_ENV_STATE: PolicyFeature(type=FeatureType.ENV, shape=(self.TASK_CLS.env_state_dim,)),
-        }
+        state_dim, env_dim = robot_state_dim(self.action_mode), self.TASK_CLS.env_state_dim
+        self.features = {ACTION: PolicyFeature(type=FeatureType.ACTION, shape=(action_dim(self.action_mode),))}
+        if self.state_layout == "joined":
+            self.features[OBS_STATE] = PolicyFeature(type=FeatureType.STATE, shape=(state_dim + env_dim,))
+        else:
+            self.features[OBS_STATE] = PolicyFeature(type=FeatureType.STATE, shape=(state_dim,))
+            self.features[OBS_ENV_STATE] = PolicyFeature(type=FeatureType.ENV, shape=(env_dim,))
         if self.obs_type == "pixels_state":
             for cam in CAMERAS:
                 self.features[f"{OBS_IMAGES}.{cam}"] = PolicyFeature(
@@ -118,9 +127,10 @@ class ManipulationEnvConfig(EnvConfig):
         from lerobot_grasp.envs import sim
 
         declared = sim.settings(
-            self.gym_id, self.fps, self.action_mode, self.obs_type, (self.image_size,) * 2, (self.preview_size,) * 2
+            self.gym_id, self.fps, self.action_mode, self.obs_type, (self.image_size,) * 2, (self.preview_size,) * 2,
+            self.state_layout,
         )
-        kwargs = {**self.gym_kwargs, "preview_size": (self.preview_size,) * 2}
+        kwargs = {**self.gym_kwargs, "preview_size": (self.preview_size,) * 2, "joined_state": self.state_layout == "joined"}
         kwargs.pop("max_episode_steps")
         if self.vectorization == "gym":
             integration = {
@@ -137,6 +147,17 @@ class ManipulationEnvConfig(EnvConfig):
                 "kwargs": {"hub_path": sim.SIM_DIR, "trust_remote_code": True, "make_env_kwargs": make_env_kwargs},
             }
         return {**declared, **integration, "task": self.task}
+
+    def get_env_processors(self):
+        """(preprocessor, postprocessor) LeRobot runs around the policy: splits a joined state if needed."""
+        from lerobot.processor import PolicyProcessorPipeline
+
+        from lerobot_grasp.envs.processor_split_state import SplitJoinedStateStep
+
+        steps = []
+        if getattr(self, "split_state_for_policy", False):
+            steps.append(SplitJoinedStateStep(state_dim=robot_state_dim(self.action_mode)))
+        return PolicyProcessorPipeline(steps=steps), PolicyProcessorPipeline(steps=[])
 
 
 @EnvConfig.register_subclass("grasp_cube")

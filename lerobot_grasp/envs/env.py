@@ -22,13 +22,15 @@ class ManipulationEnv(gym.Env):
     metadata: dict[str, Any] = {"render_modes": ["rgb_array"]}
 
     def __init__(self, task_cls, task_cfg, *, obs_type: str = "state", image_size=(128, 128),
-                 render_mode: str | None = "rgb_array", render_size=(480, 640), preview_size=None) -> None:
+                 render_mode: str | None = "rgb_array", render_size=(480, 640), preview_size=None,
+                 joined_state: bool = False) -> None:
         # preview_size (obs_type=state): a front-camera frame in obs["pixels"]["front"] (LeRobot's videos).
         self.vec = ManipulationVectorEnv(
             task_cls, task_cfg, num_envs=1, obs_type=obs_type, image_size=image_size,
             render_mode=render_mode, render_size=render_size, render_env_ids=[0],
             num_threads=1, autoreset=False,
             preview_envs=int(preview_size is not None), preview_size=preview_size or (96, 96),
+            joined_state=joined_state,
         )
         self.cfg = task_cfg
         self.metadata = dict(self.metadata, render_fps=self.vec.metadata["render_fps"])

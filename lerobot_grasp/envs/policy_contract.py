@@ -11,6 +11,12 @@ named by ``--policy.path`` (LeRobot's own ``parser.get_path_arg``) itself:
 2. else ``config.json``'s features: camera inputs -> ``pixels_state`` at their size; the action
    dimension -> the action mode (8 -> ``joint_pos``: the datasets' and robot's joint targets).
 
+The same goes for the state layout: a LeRobot ``Robot`` (``--robot.type=sim``) has ONE state
+vector, so as the sim robot's env (``--robot.env.type`` on the command line) the object state is
+appended to ``observation.state`` (``state_layout=joined``, like the ``panda_ros2`` robot); a
+policy that reads ``observation.state`` + ``observation.environment_state`` then gets them back
+from the env's preprocessor (``get_env_processors``), which LeRobot runs around the policy.
+
 Only plain JSON is read (never a pickle); a path that is not a local folder (a Hub repo id) is
 looked up in the local Hub cache only.  A field set on the command line that contradicts the
 policy raises one line naming the flag.
@@ -21,7 +27,9 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from lerobot_grasp.envs.robot import ACTION_MODES, action_dim
+from lerobot.utils.constants import OBS_ENV_STATE, OBS_STATE
+
+from lerobot_grasp.envs.robot import ACTION_MODES, action_dim, robot_state_dim
 
 _FIELDS = ("action_mode", "obs_type", "image_size")
 _MODE_BY_DIM = {action_dim(m): m for m in reversed(ACTION_MODES)}  # 8 -> joint_pos
@@ -54,15 +62,19 @@ def declared_by_policy(env_type: str, policy_dir: Path) -> tuple[dict, str]:
     """What the policy in ``policy_dir`` was trained with: ({field: value}, where it was read)."""
     train = _read_json(policy_dir / "train_config.json") or {}
     env = train.get("env") or {}
+    cfg = _read_json(policy_dir / "config.json") or {}
+    inputs = cfg.get("input_features") or {}
+    layout = "split" if OBS_ENV_STATE in inputs else None
     if env.get("type") in ("grasp_cube", "stack_blocks"):
         if env["type"] != env_type:
             raise ValueError(
                 f"the policy at {policy_dir} was trained on --env.type={env['type']}, not {env_type}: "
                 f"pass --env.type={env['type']}"
             )
-        return {k: env[k] for k in _FIELDS if env.get(k) is not None}, f"{policy_dir / 'train_config.json'}"
-    cfg = _read_json(policy_dir / "config.json") or {}
-    out: dict = {}
+        out = {k: env[k] for k in _FIELDS if env.get(k) is not None}
+        out["policy_state_layout"] = env.get("state_layout") or layout or "split"
+        return out, f"{policy_dir / 'train_config.json'}"
+    out: dict = {"policy_state_layout": layout}
     action = (cfg.get("output_features") or {}).get("action") or {}
     if action.get("shape"):
         mode = _MODE_BY_DIM.get(int(action["shape"][0]))
@@ -76,7 +88,18 @@ def declared_by_policy(env_type: str, policy_dir: Path) -> tuple[dict, str]:
             out["image_size"] = int(shape[-1])
     elif cfg.get("input_features"):
         out["obs_type"] = "state"
+    state = (inputs.get(OBS_STATE) or {}).get("shape")
+    if layout is None and state and "action_mode" in out:
+        # One state vector with the object state appended: recorded from a LeRobot Robot.
+        joined = robot_state_dim(out["action_mode"]) + _task_cls(env_type).env_state_dim
+        out["policy_state_layout"] = "joined" if int(state[0]) == joined else "split"
     return out, f"{policy_dir / 'config.json'}"
+
+
+def _task_cls(env_type: str):
+    from lerobot.envs.configs import EnvConfig
+
+    return EnvConfig.get_choice_class(env_type).TASK_CLS
 
 
 def _declared_by_type() -> tuple[dict, str]:
@@ -92,27 +115,35 @@ def _declared_by_type() -> tuple[dict, str]:
         return {}, ""
     if cls is None or not issubclass(cls, ScriptedExpertConfigMixin):
         return {}, ""
-    return {"action_mode": cls.ACTION_MODE, "obs_type": None}, f"--policy.type={name}"
+    return {"action_mode": cls.ACTION_MODE, "policy_state_layout": "split"}, f"--policy.type={name}"
 
 
 def resolve_from_policy(env_cfg) -> None:
     """Fill ``env_cfg``'s unset action_mode / obs_type / image_size from the policy, else the defaults."""
+    from lerobot.configs import parser
+
     policy_dir = _policy_dir()
     declared, source = declared_by_policy(env_cfg.type, policy_dir) if policy_dir else _declared_by_type()
-    if declared:
-        declared = {k: v for k, v in declared.items() if v is not None}
-        for name, value in declared.items():
-            given = getattr(env_cfg, name)
-            if given is None:
-                setattr(env_cfg, name, value)
-            elif given != value:
-                raise ValueError(
-                    f"--env.{name}={given}, but the policy ({source}) was trained with {name}={value}: "
-                    f"drop --env.{name} or pass --env.{name}={value}"
-                )
+    declared = {k: v for k, v in declared.items() if v is not None}
+    policy_layout = declared.pop("policy_state_layout", None)
+    for name, value in declared.items():
+        given = getattr(env_cfg, name)
+        if given is None:
+            setattr(env_cfg, name, value)
+        elif given != value:
+            raise ValueError(
+                f"--env.{name}={given}, but the policy ({source}) was trained with {name}={value}: "
+                f"drop --env.{name} or pass --env.{name}={value}"
+            )
     if env_cfg.action_mode is None:
         env_cfg.action_mode = env_cfg.DEFAULT_ACTION_MODE
     if env_cfg.obs_type is None:
         env_cfg.obs_type = "state"
     if env_cfg.image_size is None:
         env_cfg.image_size = 128
+    # A LeRobot Robot carries one state vector: as the sim robot's env, the object state joins it.
+    as_robot = parser.parse_arg("robot.env.type") == env_cfg.type
+    if env_cfg.state_layout is None:
+        env_cfg.state_layout = "joined" if as_robot or policy_layout == "joined" else "split"
+    #: The env's preprocessor splits a joined state for a policy that reads the two features.
+    env_cfg.split_state_for_policy = env_cfg.state_layout == "joined" and policy_layout == "split"

@@ -11,7 +11,8 @@ MuJoCo simulation of 50 envs, in one process.  ``--env.vectorization=gym`` takes
 What LeRobot sees (``EnvDescriptor``):
 
 * ``observation.state``: the robot's named state (:func:`lerobot_grasp.envs.names.state_names`);
-* ``observation.environment_state``: the task's object state, named by the task;
+* ``observation.environment_state``: the task's object state, named by the task (with
+  ``state_layout=joined``, the sim robot's default, appended to ``observation.state`` instead);
 * ``observation.images.front`` / ``.wrist`` with ``obs_type=pixels_state``.  With
   ``obs_type=state`` a front-camera *preview* ``observation.images.front`` is rendered for the
   first ``preview_envs`` envs only (black for the others; no policy of ours reads it): LeRobot
@@ -59,6 +60,7 @@ def settings(
     obs_type: str,
     image_size: tuple[int, int],
     preview_size: tuple[int, int],
+    state_layout: str = "split",
 ) -> dict[str, Any]:
     """The settings LeRobot needs to describe an env without building it (names, features)."""
     from lerobot.utils.constants import ACTION, OBS_ENV_STATE, OBS_IMAGES, OBS_STATE
@@ -68,11 +70,11 @@ def settings(
 
     task_cls = _task_of(gym_id)
     states, actions = state_names(action_mode), action_names(action_mode)
-    features: dict[str, tuple[int, ...]] = {
-        OBS_STATE: (len(states),),
-        OBS_ENV_STATE: (task_cls.env_state_dim,),
-        ACTION: (len(actions),),
-    }
+    if state_layout == "joined":  # one state vector, as a LeRobot Robot has
+        states = states + list(task_cls.env_state_names)
+        features: dict[str, tuple[int, ...]] = {OBS_STATE: (len(states),), ACTION: (len(actions),)}
+    else:
+        features = {OBS_STATE: (len(states),), OBS_ENV_STATE: (task_cls.env_state_dim,), ACTION: (len(actions),)}
     if obs_type == "pixels_state":
         for cam in CAMERAS:
             features[f"{OBS_IMAGES}.{cam}"] = (*image_size, 3)
@@ -124,4 +126,5 @@ def sim_settings(task: str, gym_id: str = "lerobot_grasp/GraspCube-v0", **kwargs
         kwargs.get("obs_type", "state"),
         tuple(kwargs.get("image_size", (128, 128))),
         tuple(kwargs.get("preview_size", (96, 96))),
+        "joined" if kwargs.get("joined_state") else "split",
     )

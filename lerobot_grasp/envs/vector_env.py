@@ -52,6 +52,7 @@ class ManipulationVectorEnv(VectorEnv):
         preview_envs: int = 0,
         preview_size: tuple[int, int] = (96, 96),
         lerobot_metrics: bool = False,
+        joined_state: bool = False,
     ) -> None:
         if obs_type not in OBS_TYPES:
             raise ValueError(f"obs_type must be one of {OBS_TYPES}, got {obs_type!r}")
@@ -74,6 +75,8 @@ class ManipulationVectorEnv(VectorEnv):
         self.preview_size = tuple(preview_size)
         #: Add ``info["metrics"]`` (per-env phase flags), which LeRobot 0.7 records per episode.
         self.lerobot_metrics = lerobot_metrics
+        #: ``agent_pos`` carries the object state too (no ``environment_state``): a LeRobot Robot's layout.
+        self.joined_state = joined_state
         self._metric_keys = dict(task_cls.eval_metrics) if lerobot_metrics else {}
         self._ever = {name: np.zeros(self.num_envs, dtype=bool) for name in self._metric_keys}
         self.metadata = dict(
@@ -99,10 +102,16 @@ class ManipulationVectorEnv(VectorEnv):
         self.action_dim = self.controller.action_dim
         self.single_action_space = gym.spaces.Box(-1.0, 1.0, (self.action_dim,), dtype=np.float32)
         self.action_space = gym.vector.utils.batch_space(self.single_action_space, n)
-        spaces: dict[str, gym.Space] = {
-            "agent_pos": gym.spaces.Box(-np.inf, np.inf, (robot_state_dim(task_cfg.action_mode),), dtype=np.float64),
-            "environment_state": gym.spaces.Box(-np.inf, np.inf, (self._task.env_state_dim,), dtype=np.float64),
-        }
+        state_dim, env_dim = robot_state_dim(task_cfg.action_mode), self._task.env_state_dim
+        if joined_state:
+            spaces: dict[str, gym.Space] = {
+                "agent_pos": gym.spaces.Box(-np.inf, np.inf, (state_dim + env_dim,), dtype=np.float64),
+            }
+        else:
+            spaces = {
+                "agent_pos": gym.spaces.Box(-np.inf, np.inf, (state_dim,), dtype=np.float64),
+                "environment_state": gym.spaces.Box(-np.inf, np.inf, (env_dim,), dtype=np.float64),
+            }
         if obs_type == "pixels_state":
             h, w = self.image_size
             spaces["pixels"] = gym.spaces.Dict(
@@ -286,10 +295,10 @@ class ManipulationVectorEnv(VectorEnv):
 
     # ------------------------------------------------------------------ observation
     def _observe(self) -> dict:
-        obs: dict[str, Any] = {
-            "agent_pos": self.controller.observe(),
-            "environment_state": self._task.observe(),
-        }
+        if self.joined_state:
+            obs: dict[str, Any] = {"agent_pos": np.concatenate([self.controller.observe(), self._task.observe()], axis=1)}
+        else:
+            obs = {"agent_pos": self.controller.observe(), "environment_state": self._task.observe()}
         if self.obs_type == "pixels_state":
             obs["pixels"] = self.render_cameras()
         elif self.preview_envs:
