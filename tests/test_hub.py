@@ -134,13 +134,14 @@ def test_policy_push_with_card_then_lerobot_eval_by_repo_id(tmp_path):
 def test_generated_model_card_carries_metrics_curriculum_env_and_command(tmp_path):
     from huggingface_hub import ModelCard
 
+    import lerobot_grasp
     from lerobot_grasp.datasets.hub import policy_card, push_policy
 
     pol = tmp_path / "pol"
     shutil.copytree(PPO, pol)
     (pol / "README.md").unlink()
     card = policy_card(pol, "tester/ppo_card", command="lerobot-grasp-train --config_path=configs/grasp_cube_ppo.yaml")
-    for text in ("level3", "success", "curriculum", "success_threshold", "ee_delta_pos_yaw", "lerobot_grasp 0.1.0",
+    for text in ("level3", "success", "curriculum", "success_threshold", "ee_delta_pos_yaw", f"lerobot_grasp {lerobot_grasp.__version__}",
                  "lerobot-grasp-train --config_path=configs/grasp_cube_ppo.yaml", "lerobot-eval --policy.path=tester/ppo_card"):
         assert text in card, text
     assert ModelCard(card).data.library_name == "lerobot"

@@ -51,7 +51,7 @@ def test_lerobot_make_env_steps_one_batched_simulation():
     env = envs["StackBlocks-v0"][0]
     try:
         d = env.descriptor
-        assert d.control_mode == "delta" and d.robot_type == "panda" and d.fps == 25
+        assert d.control_mode == "delta" and d.robot_type == "franka_panda" and d.fps == 25
         assert d.action_feature.names == ("ee.dx", "ee.dy", "ee.dz", "ee.dyaw", "gripper.pos")
         state = next(f for f in d.features if f.name == "observation.state")
         assert state.names[:2] == ("joint1.pos", "joint2.pos") and state.names[-1] == "prev_action.gripper.pos"
@@ -115,3 +115,31 @@ def test_lerobot_eval_bad_level_is_a_clear_error(tmp_path):
     )
     assert proc.returncode != 0
     assert "curriculum level must be an integer in [0, 3]" in proc.stderr + proc.stdout
+
+
+def test_names_line_up_across_sim_datasets_converter_and_robot():
+    """One naming of observation.state / environment_state / action everywhere (sim and real line up)."""
+    import json
+
+    from lerobot.envs import make_env
+
+    from lerobot_grasp.deploy.adapter import AdapterConfig
+    from lerobot_grasp.deploy.convert import ConvertOptions, dataset_features
+    from lerobot_grasp.deploy.robot import ACTION_NAMES, OBS_NAMES
+    from lerobot_grasp.envs.configs import GraspCubeEnv
+
+    repo = Path(__file__).resolve().parents[1]
+    sample = json.loads((repo / "datasets/grasp_cube_expert_state/meta/info.json").read_text())["features"]
+    converted = dataset_features(AdapterConfig.from_yaml(repo / "configs/deploy_panda_ros2.yaml"), ConvertOptions())
+    env = make_env(GraspCubeEnv(state_layout="joined", preview_envs=0), n_envs=1)["GraspCube-v0"][0]
+    try:
+        d = env.descriptor
+    finally:
+        env.close()
+    sim_state = list(next(f for f in d.features if f.name == "observation.state").names)
+    for key in ("observation.state", "observation.environment_state", "action"):
+        assert sample[key]["names"] == converted[key]["names"], key
+    assert sim_state == sample["observation.state"]["names"] + sample["observation.environment_state"]["names"]
+    assert sim_state == OBS_NAMES  # the panda_ros2 robot: one state vector, as LeRobot robots record it
+    assert list(d.action_feature.names) == sample["action"]["names"] == ACTION_NAMES
+    assert d.robot_type == "franka_panda"

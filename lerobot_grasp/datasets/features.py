@@ -25,22 +25,11 @@ from __future__ import annotations
 import numpy as np
 from lerobot.utils.constants import ACTION, OBS_ENV_STATE, OBS_IMAGES, OBS_STATE
 
+from lerobot_grasp.envs.names import action_names, state_names
+
 REWARD, DONE, SUCCESS, INFO, QPOS = "next.reward", "next.done", "next.success", "next.info", "sim.qpos"
 #: Per-env info entries that are bookkeeping, not signals worth plotting.
 _INFO_SKIP = {"curriculum_level", "is_success"}
-
-
-def robot_state_names(dim: int, action_dim: int) -> list[str]:
-    """Names of the Panda ``agent_pos`` entries (see ``PandaController.observe``)."""
-    if dim != 21 + action_dim:
-        return [f"state_{i}" for i in range(dim)]
-    return (
-        [f"joint{i + 1}.pos" for i in range(7)]
-        + [f"joint{i + 1}.vel" for i in range(7)]
-        + ["gripper.opening"]
-        + [f"{side}_tip.{ax}" for side in ("left", "right") for ax in "xyz"]
-        + [f"last_action_{i}" for i in range(action_dim)]
-    )
 
 
 def info_names(info: dict) -> list[str]:
@@ -55,12 +44,12 @@ def info_names(info: dict) -> list[str]:
 def dataset_features(env, info_keys: list[str], use_videos: bool = True) -> dict[str, dict]:
     """LeRobot features of a recording of ``env`` (a ``ManipulationVectorEnv``)."""
     space = env.single_observation_space
-    state_dim = space["agent_pos"].shape[0]
-    act_dim = env.single_action_space.shape[0]
+    mode = env.cfg.action_mode
+    state_dim, act_dim = space["agent_pos"].shape[0], env.single_action_space.shape[0]
+    env_names = list(type(env._task).env_state_names)
     feats: dict[str, dict] = {
-        OBS_STATE: {"dtype": "float32", "shape": (state_dim,), "names": robot_state_names(state_dim, act_dim)},
-        OBS_ENV_STATE: {"dtype": "float32", "shape": space["environment_state"].shape,
-                        "names": [f"env_state_{i}" for i in range(space["environment_state"].shape[0])]},
+        OBS_STATE: {"dtype": "float32", "shape": (state_dim,), "names": state_names(mode)},
+        OBS_ENV_STATE: {"dtype": "float32", "shape": (len(env_names),), "names": env_names},
     }
     if "pixels" in space.spaces:
         for cam, sub in space["pixels"].spaces.items():
@@ -69,7 +58,7 @@ def dataset_features(env, info_keys: list[str], use_videos: bool = True) -> dict
                 "shape": sub.shape,
                 "names": ["height", "width", "channels"],
             }
-    feats[ACTION] = {"dtype": "float32", "shape": (act_dim,), "names": [f"action_{i}" for i in range(act_dim)]}
+    feats[ACTION] = {"dtype": "float32", "shape": (act_dim,), "names": action_names(mode)}
     feats[REWARD] = {"dtype": "float32", "shape": (1,), "names": None}
     feats[DONE] = {"dtype": "bool", "shape": (1,), "names": None}
     feats[SUCCESS] = {"dtype": "bool", "shape": (1,), "names": None}

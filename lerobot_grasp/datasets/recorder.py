@@ -33,6 +33,7 @@ from pathlib import Path
 
 import numpy as np
 
+from lerobot_grasp.envs.names import ROBOT_TYPE
 from lerobot_grasp.datasets.features import (
     DONE,
     INFO,
@@ -233,7 +234,7 @@ class Recorder:
                                        image_writer_threads=self.s.image_writer_threads)
         else:
             ds = LeRobotDataset.create(self.s.repo_id, fps=int(self.env.metadata["render_fps"]), features=features,
-                                       root=self.staging, robot_type="franka_panda", use_videos=self.s.use_videos,
+                                       root=self.staging, robot_type=ROBOT_TYPE, use_videos=self.s.use_videos,
                                        image_writer_threads=self.s.image_writer_threads)
         self._add_episode_columns(ds)
         return ds

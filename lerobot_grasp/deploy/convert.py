@@ -34,16 +34,13 @@ from lerobot_grasp.deploy.bridge import EPISODE_TOPIC
 from lerobot_grasp.deploy.commands import parse_positions
 from lerobot_grasp.deploy.sources import RecordingSource, check_recording_topics
 from lerobot_grasp.envs.robot import action_dim, gripper_to_action, normalize_joint_pos, robot_state_dim
-from lerobot_grasp.envs.tasks.grasp_cube import TASK_DESCRIPTION
+from lerobot_grasp.envs.names import ROBOT_TYPE, action_names, state_names
+from lerobot_grasp.envs.tasks.grasp_cube import TASK_DESCRIPTION, GraspCubeTask
 
 log = logging.getLogger(__name__)
 
-STATE_NAMES = (
-    [f"joint{i}.pos" for i in range(1, 8)] + [f"joint{i}.vel" for i in range(1, 8)] + ["gripper.opening"]
-    + [f"{side}_fingertip.{a}" for side in ("left", "right") for a in "xyz"]
-)
-ENV_STATE_NAMES = ["cube.x", "cube.y", "cube.z", "cube.qw", "cube.qx", "cube.qy", "cube.qz",
-                   "cube_minus_tcp.x", "cube_minus_tcp.y", "cube_minus_tcp.z"]
+#: The sim's names (one list: :mod:`lerobot_grasp.envs.names`, the task's ``env_state_names``).
+ENV_STATE_NAMES = list(GraspCubeTask.env_state_names)
 
 
 @dataclass
@@ -54,16 +51,16 @@ class ConvertOptions:
     episode_gap_s: float = 1.0
     image_size: tuple[int, int] = (128, 128)
     strict: bool = False
-    robot_type: str = "panda_ros2"
+    robot_type: str = ROBOT_TYPE
 
 
 def dataset_features(cfg: AdapterConfig, opts: ConvertOptions) -> dict:
     adim = action_dim(opts.action_mode)
-    act_names = ([f"joint{i}" for i in range(1, 8)] + ["gripper"]) if opts.action_mode == "joint_pos" else [f"a{i}" for i in range(adim)]
+    act_names = action_names(opts.action_mode)
     feats = {
         "observation.state": {"dtype": "float32", "shape": (robot_state_dim(opts.action_mode),),
-                              "names": STATE_NAMES + [f"prev_action.{n}" for n in act_names]},
-        "observation.environment_state": {"dtype": "float32", "shape": (10,), "names": ENV_STATE_NAMES},
+                              "names": state_names(opts.action_mode)},
+        "observation.environment_state": {"dtype": "float32", "shape": (len(ENV_STATE_NAMES),), "names": ENV_STATE_NAMES},
         "action": {"dtype": "float32", "shape": (adim,), "names": act_names},
         "next.done": {"dtype": "bool", "shape": (1,), "names": None},
     }

@@ -22,12 +22,14 @@ import numpy as np
 from lerobot.robots.robot import Robot
 
 from lerobot_grasp.deploy.config_robot import PandaRos2Config
-from lerobot_grasp.deploy.convert import ENV_STATE_NAMES, STATE_NAMES
+from lerobot_grasp.envs.names import action_names, state_names
+from lerobot_grasp.envs.tasks.grasp_cube import GraspCubeTask
 from lerobot_grasp.envs.robot import gripper_to_action, normalize_joint_pos
 
-ARM_ACTIONS = [f"joint{i}.pos" for i in range(1, 8)]
-ACTION_NAMES = ARM_ACTIONS + ["gripper.pos"]
-OBS_NAMES = STATE_NAMES + [f"prev_action.{n}" for n in [f"joint{i}" for i in range(1, 8)] + ["gripper"]] + ENV_STATE_NAMES
+#: The sim's names (joint_pos layout; ``state_layout=joined``, as ``--robot.type=sim`` records).
+ACTION_NAMES = action_names("joint_pos")
+ARM_ACTIONS = ACTION_NAMES[:7]
+OBS_NAMES = state_names("joint_pos") + list(GraspCubeTask.env_state_names)
 
 
 class PandaRos2(Robot):

@@ -25,6 +25,8 @@ from __future__ import annotations
 
 from lerobot_grasp.envs.robot import ACTION_MODES, action_dim, robot_state_dim
 
+#: ``robot_type`` of every dataset and descriptor of ours: sim recordings, converted ROS 2 recordings.
+ROBOT_TYPE = "franka_panda"
 ARM_JOINTS = tuple(f"joint{i}" for i in range(1, 8))
 
 _ACTION_NAMES = {

@@ -30,7 +30,6 @@ from typing import Any
 
 #: The folder LeRobot's EnvHub integration loads ``env.py`` from.
 SIM_DIR = str(Path(__file__).with_name("lerobot_sim"))
-ROBOT_TYPE = "panda"
 CONTROL_MODES = {
     "joint_pos": "position",
     "joint_vel": "delta",
@@ -65,7 +64,7 @@ def settings(
     """The settings LeRobot needs to describe an env without building it (names, features)."""
     from lerobot.utils.constants import ACTION, OBS_ENV_STATE, OBS_IMAGES, OBS_STATE
 
-    from lerobot_grasp.envs.names import action_names, state_names
+    from lerobot_grasp.envs.names import ROBOT_TYPE, action_names, state_names
     from lerobot_grasp.envs.vector_env import CAMERAS
 
     task_cls = _task_of(gym_id)
