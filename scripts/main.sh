@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The main job with embedded defaults (CPU only), into outputs/main/:
 #   1. the scripted expert on GraspCube level 3 through lerobot-eval, with rendered videos;
-#   2. PPO from scratch with configs/grasp_cube_ppo_cpu.yaml (512 envs) for MAIN_TRAIN_MINUTES (default 10);
+#   2. PPO from scratch with configs/grasp_cube_ppo_cpu.yaml (512 envs) until its in-training evaluation
+#      (100 held-out episodes at curriculum level 3) reaches 95% success, or MAIN_TRAIN_MAX_MINUTES (default 30);
 #   3. the trained policy evaluated per curriculum level with lerobot-grasp-eval (report + plot);
 #   4. a few episodes of it recorded as a LeRobotDataset (both cameras) and one replayed to a Rerun .rrd.
 set -euo pipefail
@@ -9,7 +10,8 @@ cd "$(dirname "$0")/.."
 bash scripts/bootstrap.sh
 export MUJOCO_GL="${MUJOCO_GL:-egl}"
 OUT=outputs/main
-MINUTES="${MAIN_TRAIN_MINUTES:-10}"
+MINUTES="${MAIN_TRAIN_MAX_MINUTES:-30}"
+TARGET="${MAIN_TRAIN_TARGET:-0.95}"
 rm -rf "$OUT"
 mkdir -p "$OUT"
 
@@ -17,9 +19,9 @@ echo "== 1/4 scripted expert through lerobot-eval (level 3, 20 episodes, videos)
 .venv/bin/lerobot-eval --env.type=grasp_cube --env.curriculum_level=3 --policy.type=grasp_expert \
   --eval.n_episodes=20 --eval.batch_size=10 --output_dir="$OUT/expert_eval" 2>&1 | tail -n 3
 
-echo "== 2/4 PPO from scratch, ${MINUTES} min on this machine's CPUs"
+echo "== 2/4 PPO from scratch until ${TARGET} success at level 3 (cap ${MINUTES} min) on this machine's CPUs"
 .venv/bin/lerobot-grasp-train --config_path=configs/grasp_cube_ppo_cpu.yaml \
-  --max_minutes="$MINUTES" --output_dir="$OUT/ppo"
+  --target_success="$TARGET" --max_minutes="$MINUTES" --output_dir="$OUT/ppo"
 
 echo "== 3/4 evaluation of the trained policy per curriculum level"
 .venv/bin/lerobot-grasp-eval --policy.path="$OUT/ppo/checkpoints/last/pretrained_model" \
@@ -41,7 +43,10 @@ expert = json.loads((out / "expert_eval" / "eval_info.json").read_text())["overa
 print(f"\nscripted expert, level 3: {expert['pc_success']:.0f}% success over {expert['n_episodes']} episodes;"
       f" videos in {out / 'expert_eval' / 'videos'}")
 summary = json.loads((out / "ppo" / "train_summary.json").read_text())
-print(f"PPO: {summary['iterations']} iterations, {summary['env_steps'] / 1e6:.1f}M env steps, "
+hit = summary.get("reached_target_at")
+when = (f"reached the target at {hit['wall_s'] / 60:.1f} min ({hit['env_steps'] / 1e6:.1f}M env steps)" if hit
+        else f"did NOT reach the target within the cap (best in-training evaluation {summary.get('best_eval_success')})")
+print(f"PPO: {when}; {summary['iterations']} iterations, {summary['env_steps'] / 1e6:.1f}M env steps, "
       f"curriculum level {summary['final_curriculum_level']}; learning curve {out / 'ppo' / 'learning_curve.png'}")
 for row in json.loads((out / "ppo_eval" / "eval_info.json").read_text())["suites"]["levels"]:
     print(f"  {row['condition']}: success {row['success_rate'] * 100:.0f}%  grasp {row['grasp_rate'] * 100:.0f}%"

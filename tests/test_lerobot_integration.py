@@ -71,12 +71,14 @@ def test_lerobot_make_env_steps_one_batched_simulation():
 
 
 def test_env_config_rejects_bad_values():
-    from lerobot_grasp.envs.configs import GraspCubeEnv
+    from lerobot_grasp.envs.configs import EnvConfigError, GraspCubeEnv
 
-    with pytest.raises(ValueError, match="curriculum level"):
+    with pytest.raises(EnvConfigError, match="curriculum level"):
         GraspCubeEnv(curriculum_level=5)
-    with pytest.raises(ValueError, match="obs_type"):
+    with pytest.raises(EnvConfigError, match="obs_type"):
         GraspCubeEnv(obs_type="rgb")
+    with pytest.raises(EnvConfigError, match="state_layout"):
+        GraspCubeEnv(state_layout="stacked")
 
 
 def _eval_info(out: Path) -> dict:
@@ -143,3 +145,52 @@ def test_names_line_up_across_sim_datasets_converter_and_robot():
     assert sim_state == OBS_NAMES  # the panda_ros2 robot: one state vector, as LeRobot robots record it
     assert list(d.action_feature.names) == sample["action"]["names"] == ACTION_NAMES
     assert d.robot_type == "franka_panda"
+
+
+def test_lerobot_eval_refuses_an_env_flag_that_contradicts_the_policy(tmp_path):
+    proc = run_cli(
+        "lerobot-eval", "--policy.path=policies/grasp_cube_ppo", "--env.type=grasp_cube", "--env.action_mode=joint_pos",
+        "--eval.n_episodes=1", "--eval.batch_size=1", f"--output_dir={tmp_path / 'x'}", timeout=120,
+    )
+    assert proc.returncode != 0
+    assert "drop --env.action_mode or pass --env.action_mode=ee_delta_pos_yaw" in proc.stderr
+    assert "Traceback" not in proc.stderr
+    proc = run_cli(
+        "lerobot-eval", "--policy.path=policies/stack_blocks_ppo", "--env.type=grasp_cube",
+        "--eval.n_episodes=1", "--eval.batch_size=1", f"--output_dir={tmp_path / 'y'}", timeout=120,
+    )
+    assert proc.returncode != 0 and "pass --env.type=stack_blocks" in proc.stderr
+
+
+def test_env_takes_action_mode_and_cameras_from_a_policy_config(tmp_path, monkeypatch):
+    """A policy dir without train_config.json: the env reads config.json's features."""
+    from lerobot_grasp.envs.configs import GraspCubeEnv
+
+    pol = tmp_path / "act"
+    pol.mkdir()
+    (pol / "config.json").write_text(json.dumps({
+        "type": "act",
+        "input_features": {"observation.state": {"type": "STATE", "shape": [29]},
+                           "observation.images.front": {"type": "VISUAL", "shape": [3, 64, 64]}},
+        "output_features": {"action": {"type": "ACTION", "shape": [8]}},
+    }))
+    monkeypatch.setattr(sys, "argv", ["lerobot-eval", f"--policy.path={pol}"])
+    cfg = GraspCubeEnv()
+    assert (cfg.action_mode, cfg.obs_type, cfg.image_size) == ("joint_pos", "pixels_state", 64)
+    # a policy trained on joined states (recorded from the sim robot) gets one 39-D observation.state
+    (pol / "config.json").write_text(json.dumps({
+        "type": "act", "input_features": {"observation.state": {"type": "STATE", "shape": [39]}},
+        "output_features": {"action": {"type": "ACTION", "shape": [8]}},
+    }))
+    cfg = GraspCubeEnv()
+    assert cfg.state_layout == "joined" and cfg.features["observation.state"].shape == (39,)
+    assert "observation.environment_state" not in cfg.features
+    # as the sim robot's env with a split-state policy: joined, and the env preprocessor splits it back
+    monkeypatch.setattr(sys, "argv", ["lerobot-rollout", "--robot.type=sim", "--robot.env.type=grasp_cube",
+                                      "--policy.path=policies/grasp_cube_ppo"])
+    cfg = GraspCubeEnv()
+    assert cfg.state_layout == "joined" and cfg.action_mode == "ee_delta_pos_yaw"
+    pre, _ = cfg.get_env_processors()
+    import torch
+    out = pre({"observation.state": torch.arange(36.0)[None]})
+    assert out["observation.state"].shape == (1, 26) and out["observation.environment_state"][0, 0] == 26.0

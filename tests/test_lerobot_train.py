@@ -35,7 +35,18 @@ def _train_tiny_image_policy(config: str, out: Path, *policy_args: str) -> dict:
     pretrained = out / "checkpoints" / "last" / "pretrained_model"
     assert (pretrained / "model.safetensors").is_file()
     _eval_ran(out, 2)
+    _lerobot_eval_by_path_alone(pretrained, out / "eval_by_path")
     return json.loads((pretrained / "config.json").read_text())
+
+
+def _lerobot_eval_by_path_alone(pretrained: Path, out: Path) -> None:
+    """lerobot-eval --policy.path=P --env.type=grasp_cube: the env takes the policy's cameras, size, mode."""
+    proc = subprocess.run(
+        [str(BIN / "lerobot-eval"), f"--policy.path={pretrained}", "--env.type=grasp_cube", "--env.episode_length=10",
+         "--eval.n_episodes=1", "--eval.batch_size=1", f"--output_dir={out}"],
+        capture_output=True, text=True, timeout=600, cwd=REPO, env=dict(os.environ, MUJOCO_GL="egl"))
+    assert proc.returncode == 0, proc.stderr[-4000:]
+    assert json.loads((out / "eval_info.json").read_text())["overall"]["n_episodes"] == 1
 
 
 def test_act_config_trains_on_image_demos_and_evaluates_in_grasp_cube(tmp_path):

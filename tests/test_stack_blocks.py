@@ -214,9 +214,9 @@ def test_bad_config_is_a_clear_error():
         StackBlocksTask(StackBlocksConfig(slots=((0.5, -0.06), (0.5, 0.0), (0.5, 0.06))))
     with pytest.raises(ValueError, match="exactly 3 curriculum levels"):
         StackBlocksTask(StackBlocksConfig(levels=default_stack_levels()[:2]))
-    from lerobot_grasp.envs.configs import StackBlocksEnv
+    from lerobot_grasp.envs.configs import EnvConfigError, StackBlocksEnv
 
-    with pytest.raises(ValueError, match="randomization"):
+    with pytest.raises(EnvConfigError, match="randomization"):
         StackBlocksEnv(randomization="train")
 
 

@@ -14,6 +14,10 @@ from lerobot_grasp.envs.tasks.grasp_cube import GraspCubeConfig, GraspCubeTask, 
 from lerobot_grasp.envs.tasks.stack_blocks import StackBlocksConfig, StackBlocksTask
 from lerobot_grasp.envs.vector_env import CAMERAS, OBS_TYPES
 
+class EnvConfigError(Exception):
+    """An invalid ``--env.*`` option (not a ValueError: draccus reports other errors in one line)."""
+
+
 VECTORIZATIONS = ("batched", "gym")
 STATE_LAYOUTS = ("split", "joined")
 
@@ -64,6 +68,12 @@ class ManipulationEnvConfig(EnvConfig):
     DEFAULT_ACTION_MODE: ClassVar[str] = "joint_pos"
 
     def __post_init__(self) -> None:
+        try:
+            self._validate()
+        except ValueError as exc:  # draccus prints this one as a one-line "error:", not a traceback
+            raise EnvConfigError(f"--env.type={self.type}: {exc}") from None
+
+    def _validate(self) -> None:
         from lerobot_grasp.envs.policy_contract import resolve_from_policy
 
         resolve_from_policy(self)
@@ -193,7 +203,7 @@ class StackBlocksEnv(ManipulationEnvConfig):
     TASK_CLS: ClassVar[type] = StackBlocksTask
     DEFAULT_ACTION_MODE: ClassVar[str] = "ee_delta_pos_yaw"
 
-    def __post_init__(self) -> None:
+    def _validate(self) -> None:
         if self.randomization != "none":
             raise ValueError(
                 f"env.randomization={self.randomization!r}: stack_blocks has no domain-randomisation presets; "
@@ -201,7 +211,7 @@ class StackBlocksEnv(ManipulationEnvConfig):
             )
         if self.intermediate_fraction is not None and not 0.0 <= self.intermediate_fraction <= 1.0:
             raise ValueError(f"env.intermediate_fraction must be in [0, 1], got {self.intermediate_fraction}")
-        super().__post_init__()
+        super()._validate()
 
     def task_kwargs(self) -> dict:
         kw = super().task_kwargs()
