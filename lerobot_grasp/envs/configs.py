@@ -136,11 +136,11 @@ class ManipulationEnvConfig(EnvConfig):
         """LeRobot 0.7's simulator settings (``make_env``, ``--robot.type=sim``, ``lerobot-env-server``)."""
         from lerobot_grasp.envs import sim
 
+        preview = (self.preview_size,) * 2 if self.preview_envs else None
         declared = sim.settings(
-            self.gym_id, self.fps, self.action_mode, self.obs_type, (self.image_size,) * 2, (self.preview_size,) * 2,
-            self.state_layout,
+            self.gym_id, self.fps, self.action_mode, self.obs_type, (self.image_size,) * 2, preview, self.state_layout
         )
-        kwargs = {**self.gym_kwargs, "preview_size": (self.preview_size,) * 2, "joined_state": self.state_layout == "joined"}
+        kwargs = {**self.gym_kwargs, "preview_size": preview, "joined_state": self.state_layout == "joined"}
         kwargs.pop("max_episode_steps")
         if self.vectorization == "gym":
             integration = {

@@ -58,7 +58,7 @@ def settings(
     action_mode: str,
     obs_type: str,
     image_size: tuple[int, int],
-    preview_size: tuple[int, int],
+    preview_size: tuple[int, int] | None,
     state_layout: str = "split",
 ) -> dict[str, Any]:
     """The settings LeRobot needs to describe an env without building it (names, features)."""
@@ -77,7 +77,7 @@ def settings(
     if obs_type == "pixels_state":
         for cam in CAMERAS:
             features[f"{OBS_IMAGES}.{cam}"] = (*image_size, 3)
-    else:
+    elif preview_size:
         features[f"{OBS_IMAGES}.front"] = (*preview_size, 3)
     return {
         "fps": int(fps) if float(fps).is_integer() else float(fps),  # video writers need an integer rate
@@ -124,6 +124,6 @@ def sim_settings(task: str, gym_id: str = "lerobot_grasp/GraspCube-v0", **kwargs
         kwargs.get("action_mode", "joint_pos"),
         kwargs.get("obs_type", "state"),
         tuple(kwargs.get("image_size", (128, 128))),
-        tuple(kwargs.get("preview_size", (96, 96))),
+        tuple(kwargs["preview_size"]) if kwargs.get("preview_envs", 1) and kwargs.get("preview_size") else None,
         "joined" if kwargs.get("joined_state") else "split",
     )

@@ -50,7 +50,7 @@ class ManipulationVectorEnv(VectorEnv):
         num_threads: int | None = None,
         autoreset: bool = True,
         preview_envs: int = 0,
-        preview_size: tuple[int, int] = (96, 96),
+        preview_size: tuple[int, int] | None = (96, 96),
         lerobot_metrics: bool = False,
         joined_state: bool = False,
     ) -> None:
@@ -72,7 +72,7 @@ class ManipulationVectorEnv(VectorEnv):
         #: ``obs_type=state``: a front-camera preview ``pixels["front"]`` for the first
         #: ``preview_envs`` envs (black for the rest), for videos of state-only rollouts.
         self.preview_envs = min(int(preview_envs), self.num_envs) if obs_type == "state" else 0
-        self.preview_size = tuple(preview_size)
+        self.preview_size = tuple(preview_size or (96, 96))
         #: Add ``info["metrics"]`` (per-env phase flags), which LeRobot 0.7 records per episode.
         self.lerobot_metrics = lerobot_metrics
         #: ``agent_pos`` carries the object state too (no ``environment_state``): a LeRobot Robot's layout.
