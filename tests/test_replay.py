@@ -13,7 +13,7 @@ REPO_ID = "lerobot-grasp/grasp_cube_expert_cams"
 
 
 def rrd_rows(path: Path) -> tuple[dict[str, int], dict[str, set]]:
-    from rerun.experimental import RrdReader
+    from rerun.chunk import RrdReader
 
     rows, timelines = collections.Counter(), collections.defaultdict(set)
     for chunk in RrdReader(str(path)).store().stream():
