@@ -211,6 +211,16 @@ class ManipulationVectorEnv(VectorEnv):
     def reset(self, *, seed=None, options: dict | None = None):
         options = dict(options or {})
         n = self.num_envs
+        if seed is not None and not np.isscalar(seed) and any(s is None for s in seed):
+            # Per-env seeds with gaps (LeRobot's SimRobot resets with [None]): reseed only the given
+            # envs; the others keep their key and move on to their next episode.
+            if len(seed) != n:
+                raise ValueError(f"seed must be an int or a list of {n} ints, got {seed!r}")
+            given = [i for i, s in enumerate(seed) if s is not None]
+            if given:
+                self.keys[given] = rng.seed_to_key(np.asarray([seed[i] for i in given], dtype=np.int64))
+                self.episodes[given] = 0
+            seed = None
         if seed is not None:
             seeds = np.asarray([seed] if np.isscalar(seed) else seed, dtype=np.int64)
             if seeds.size == 1 and n > 1:

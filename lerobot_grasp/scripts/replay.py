@@ -42,8 +42,10 @@ def replay_cli(cfg: ReplayConfig) -> dict:
     res = replay_episode(cfg.dataset.repo_id, cfg.dataset.root, cfg.episode_index, output=cfg.output,
                          spawn=cfg.output is None)
     where = res["output"] or "the Rerun viewer"
+    scene = {"qpos": "3D scene from sim.qpos", "named_state": "3D scene rebuilt from the named states",
+             None: "no 3D scene (the dataset records neither sim.qpos nor named joint/object states)"}[res["scene"]]
     print(f"episode {cfg.episode_index} of {cfg.dataset.repo_id}: {res['frames']} frames, {res['bodies']} bodies, "
-          f"cameras {res['cameras']} -> {where}")
+          f"cameras {res['cameras']}, {scene} -> {where}")
     return res
 
 

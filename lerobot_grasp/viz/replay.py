@@ -17,6 +17,14 @@ Entity layout::
     events                       TextLog markers: first frame of each phase, success, done
 
 Timelines: ``frame`` (sequence) and ``time`` (seconds, from the dataset's timestamps).
+
+A dataset recorded by LeRobot's own tools (``lerobot-rollout`` / ``lerobot-record`` with
+``--robot.type=sim``) has no ``sim.qpos`` and no sidecar, only named states (``joint1.pos`` ..,
+``gripper.opening``, ``cube.x`` .. ``cube.qz``; see :mod:`lerobot_grasp.envs.names`).  The scene is
+then rebuilt from those names (:func:`scene_from_named_state`): the task whose object-state names
+the dataset carries gives the model, the arm joints, the fingers (half the opening each) and every
+object whose pose is in the state are placed; bodies whose pose is not recorded (GraspCube's
+distractors) are left out.  A dataset with neither still replays: videos + plots, no 3D scene.
 """
 
 from __future__ import annotations
@@ -77,7 +85,66 @@ def build_model(sidecar: dict):
     return model
 
 
-def _log_geometry(rec, model) -> list[int]:
+def _state_table(ds, cols) -> dict[str, np.ndarray]:
+    """Every named state component of the episode (``observation.state`` and ``.environment_state``)."""
+    from lerobot.utils.constants import OBS_ENV_STATE, OBS_STATE
+
+    table = {}
+    for key in (OBS_STATE, OBS_ENV_STATE):
+        if key in cols:
+            values = cols[key]
+            names = ds.meta.features[key].get("names")
+            if isinstance(names, dict):
+                names = next(iter(names.values()))
+            if names and len(names) == values.shape[1]:
+                table.update({name: values[:, i] for i, name in enumerate(names)})
+    return table
+
+
+def task_env_type(state_names) -> str | None:
+    """The lerobot_grasp env type whose task's object-state names are all among ``state_names``."""
+    from lerobot.envs.configs import EnvConfig
+
+    import lerobot_grasp.plugin  # noqa: F401
+    from lerobot_grasp.envs.configs import ManipulationEnvConfig
+
+    names = set(state_names)
+    for kind, cls in EnvConfig.get_known_choices().items():
+        if issubclass(cls, ManipulationEnvConfig) and cls.TASK_CLS is not None and set(cls.TASK_CLS.env_state_names) <= names:
+            return kind
+    return None
+
+
+def scene_from_named_state(ds, cols):
+    """``(model, qpos (n, nq), hidden bodies)`` from a dataset's named states, or None if they don't name a scene."""
+    import mujoco
+
+    table = _state_table(ds, cols)
+    kind = task_env_type(table)
+    if kind is None or not all(f"joint{i}.pos" in table for i in range(1, 8)):
+        return None
+    model = build_model({"env": {"type": kind}})
+    n = len(next(iter(table.values())))
+    qpos = np.tile(model.qpos0, (n, 1))
+    hidden: set[int] = set()
+    for j in range(model.njnt):
+        name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, j) or ""
+        adr, jtype = int(model.jnt_qposadr[j]), int(model.jnt_type[j])
+        if jtype == mujoco.mjtJoint.mjJNT_FREE:
+            obj = name.removesuffix("_joint")
+            keys = [f"{obj}.{c}" for c in ("x", "y", "z", "qw", "qx", "qy", "qz")]
+            if all(k in table for k in keys):
+                qpos[:, adr:adr + 7] = np.stack([table[k] for k in keys], axis=1)
+            else:
+                hidden.add(int(model.jnt_bodyid[j]))
+        elif f"{name}.pos" in table:
+            qpos[:, adr] = table[f"{name}.pos"]
+        elif name.startswith("finger_joint") and "gripper.opening" in table:
+            qpos[:, adr] = table["gripper.opening"] / 2.0  # the opening is the sum of both fingers
+    return model, qpos, hidden
+
+
+def _log_geometry(rec, model, hidden: set[int] = frozenset()) -> list[int]:
     """Static shapes of every geom, in its body's frame; returns the bodies that carry geometry."""
     import mujoco
     import rerun as rr
@@ -86,6 +153,8 @@ def _log_geometry(rec, model) -> list[int]:
     for g in range(model.ngeom):
         gtype = int(model.geom_type[g])
         body = int(model.geom_bodyid[g])
+        if body in hidden:
+            continue
         bname = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, body) or f"body{body}"
         gname = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, g) or f"geom{g}"
         size = model.geom_size[g]
@@ -139,6 +208,7 @@ def blueprint(cameras: list[str]):
             rrb.Vertical(
                 rrb.TimeSeriesView(origin="plots/action", name="actions"),
                 rrb.TimeSeriesView(origin="plots/joints", name="joint positions"),
+                rrb.TimeSeriesView(origin="plots/objects", name="object positions"),
                 rrb.TimeSeriesView(origin="plots/reward", name="reward terms"),
                 rrb.TimeSeriesView(origin="plots/phase", name="phases"),
                 rrb.TextLogView(origin="events", name="events"),
@@ -159,13 +229,19 @@ def replay_episode(repo_id: str, root: Path | None, episode: int, output: Path |
     cols = episode_columns(ds, episode)
     side_path = Path(ds.root) / "meta" / "lerobot_grasp.json"
     sidecar = json.loads(side_path.read_text()) if side_path.exists() else {}
-    if QPOS not in cols:
-        raise ValueError(f"{repo_id} has no '{QPOS}' feature: the 3D scene needs a dataset recorded by lerobot-grasp-record")
-    model = build_model(sidecar)
-    if cols[QPOS].shape[1] != model.nq:
-        raise ValueError(f"{QPOS} has {cols[QPOS].shape[1]} entries but the rebuilt model has nq={model.nq}: "
-                         "the recorded env config does not match this lerobot_grasp version")
-    data = mujoco.MjData(model)
+    hidden: set[int] = set()
+    if QPOS in cols:  # recorded by lerobot-grasp-record: the exact MuJoCo state
+        scene = "qpos"
+        model = build_model(sidecar)
+        qpos = cols[QPOS]
+        if qpos.shape[1] != model.nq:
+            raise ValueError(f"{QPOS} has {qpos.shape[1]} entries but the rebuilt model has nq={model.nq}: "
+                             "the recorded env config does not match this lerobot_grasp version")
+    else:  # recorded by LeRobot's tools: rebuilt from the named states, if they name a scene
+        rebuilt = scene_from_named_state(ds, cols)
+        scene = "named_state" if rebuilt else None
+        model, qpos, hidden = rebuilt if rebuilt else (None, None, set())
+    data = mujoco.MjData(model) if model is not None else None
     cameras = [k.split(".")[-1] for k in ds.meta.video_keys]
 
     rec = rr.RecordingStream("lerobot_grasp_replay", recording_id=f"{repo_id}/episode_{episode}")
@@ -178,7 +254,7 @@ def replay_episode(repo_id: str, root: Path | None, episode: int, output: Path |
     elif spawn:
         rec.spawn(default_blueprint=bp)
     try:
-        counts = _log_episode(rec, ds, cols, model, data, episode, cameras)
+        counts = _log_episode(rec, ds, cols, model, data, qpos, hidden, episode, cameras)
     except BaseException:
         if output is not None:
             rec.disconnect()
@@ -187,17 +263,19 @@ def replay_episode(repo_id: str, root: Path | None, episode: int, output: Path |
     if output is not None:
         rec.disconnect()
         tmp.replace(output)
-    return {**counts, "cameras": cameras, "output": str(output) if output else None}
+    return {**counts, "cameras": cameras, "scene": scene, "output": str(output) if output else None}
 
 
-def _log_episode(rec, ds, cols, model, data, episode: int, cameras: list[str]) -> dict:
+def _log_episode(rec, ds, cols, model, data, qpos, hidden, episode: int, cameras: list[str]) -> dict:
     import mujoco
     import rerun as rr
     from lerobot.utils.constants import ACTION, OBS_STATE
 
-    bodies = _log_geometry(rec, model)
+    bodies = _log_geometry(rec, model, hidden) if model is not None else []
     body_names = {b: mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, b) or f"body{b}" for b in bodies}
     moving = [b for b in bodies if b != 0]
+    objects = [(name, values) for name, values in _state_table(ds, cols).items()
+               if name.rsplit(".", 1)[-1] in ("x", "y", "z") and "_" not in name.split(".")[0]]
 
     ep = ds.meta.episodes[episode]
     for key in ds.meta.video_keys:
@@ -211,7 +289,8 @@ def _log_episode(rec, ds, cols, model, data, episode: int, cameras: list[str]) -
     act_names = _names(ds, ACTION, act.shape[1]) if act is not None else []
     state = cols.get(OBS_STATE)
     state_names = _names(ds, OBS_STATE, state.shape[1]) if state is not None else []
-    joint_idx = [i for i, s in enumerate(state_names) if s.endswith(".pos") or s == "gripper.opening"]
+    joint_idx = [i for i, s in enumerate(state_names)
+                 if (s.endswith(".pos") or s == "gripper.opening") and not s.startswith("prev_action.")]
     info = cols.get(INFO)
     info_names = _names(ds, INFO, info.shape[1]) if info is not None else []
     reward_terms = [(i, s) for i, s in enumerate(info_names) if s.startswith("reward_")]
@@ -221,8 +300,9 @@ def _log_episode(rec, ds, cols, model, data, episode: int, cameras: list[str]) -
     for t in range(n):
         rec.set_time("frame", sequence=t)
         rec.set_time("time", duration=float(ts[t]))
-        data.qpos[:] = cols[QPOS][t]
-        mujoco.mj_kinematics(model, data)
+        if model is not None:
+            data.qpos[:] = qpos[t]
+            mujoco.mj_kinematics(model, data)
         for b in moving:
             w, x, y, z = data.xquat[b]
             rec.log(f"world/{body_names[b]}", rr.Transform3D(translation=data.xpos[b], quaternion=[x, y, z, w]))
@@ -234,6 +314,8 @@ def _log_episode(rec, ds, cols, model, data, episode: int, cameras: list[str]) -
                 rec.log(f"plots/action/{name}", rr.Scalars(float(act[t, i])))
         for i in joint_idx:
             rec.log(f"plots/joints/{state_names[i]}", rr.Scalars(float(state[t, i])))
+        for name, values in objects:
+            rec.log(f"plots/objects/{name}", rr.Scalars(float(values[t])))
         if REWARD in cols:
             rec.log("plots/reward/total", rr.Scalars(float(cols[REWARD][t])))
         for i, name in reward_terms:

@@ -1,0 +1,59 @@
+"""Write the scripted experts as LeRobot checkpoint folders (``policies/grasp_expert``, ``policies/stack_expert``).
+
+``lerobot-rollout`` loads its policy only from ``--policy.path`` (a folder with ``config.json``, weights and
+processors), never from ``--policy.type``; the experts have no weights, so these folders hold their config,
+the one placeholder parameter and LeRobot's default (identity) processors. Regenerate with
+``python scripts/make_expert_checkpoints.py`` after changing an expert's config.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import lerobot_grasp.plugin  # noqa: F401  (registers the policy types)
+from lerobot.policies import make_pre_post_processors
+from lerobot.policies.factory import get_policy_class
+
+from lerobot_grasp.policies.grasp_expert.configuration_grasp_expert import GraspExpertConfig
+from lerobot_grasp.policies.stack_expert.configuration_stack_expert import StackExpertConfig
+
+CARD = """# {name}: the scripted {task} expert as a LeRobot checkpoint folder
+
+No learned weights (one placeholder parameter): `lerobot-rollout` needs `--policy.path`, so this folder
+lets LeRobot's own rollout/recorder drive the expert, e.g.
+
+```bash
+{cmd}
+```
+
+`--policy.type={name}` remains the way for `lerobot-eval`. Regenerate with
+`python scripts/make_expert_checkpoints.py`.
+"""
+
+CMDS = {
+    "grasp_expert": "lerobot-rollout --robot.type=sim --robot.env.type=grasp_cube --policy.path=policies/grasp_expert "
+    "--fps=25 --strategy.type=episodic --dataset.repo_id=local/rollout_grasp_demos ...",
+    "stack_expert": "lerobot-rollout --robot.type=sim --robot.env.type=stack_blocks --policy.path=policies/stack_expert "
+    "--fps=25 --strategy.type=episodic --dataset.repo_id=local/rollout_stack_demos ...",
+}
+
+
+def write(cfg, out: Path, task: str) -> None:
+    cfg.device = "cpu"
+    policy = get_policy_class(cfg.type)(cfg)
+    pre, post = make_pre_post_processors(cfg)
+    out.mkdir(parents=True, exist_ok=True)
+    policy.save_pretrained(out)
+    pre.save_pretrained(out)
+    post.save_pretrained(out)
+    (out / "README.md").write_text(CARD.format(name=cfg.type, task=task, cmd=CMDS[cfg.type]))
+
+
+def main(root: str = "policies") -> None:
+    write(GraspExpertConfig(), Path(root) / "grasp_expert", "GraspCube")
+    write(StackExpertConfig(), Path(root) / "stack_expert", "StackBlocks")
+
+
+if __name__ == "__main__":
+    main(*sys.argv[1:])
