@@ -118,6 +118,19 @@ def _declared_by_type() -> tuple[dict, str]:
     return {"action_mode": cls.ACTION_MODE, "policy_state_layout": "split"}, f"--policy.type={name}"
 
 
+#: Our end-effector teleoperators (``lerobot_grasp.teleop``): they drive a Cartesian action mode.
+_EE_TELEOPS = ("grasp_keyboard_ee", "grasp_gamepad")
+
+
+def _declared_by_teleop() -> str | None:
+    """The action mode ``--teleop.type=grasp_keyboard_ee|grasp_gamepad`` drives (None for other teleops)."""
+    from lerobot.configs import parser
+
+    if parser.get_type_arg("teleop") not in _EE_TELEOPS:
+        return None
+    return parser.parse_arg("teleop.action_mode") or "ee_delta_pos_yaw"
+
+
 def resolve_from_policy(env_cfg) -> None:
     """Fill ``env_cfg``'s unset action_mode / obs_type / image_size from the policy, else the defaults."""
     from lerobot.configs import parser
@@ -135,14 +148,16 @@ def resolve_from_policy(env_cfg) -> None:
                 f"--env.{name}={given}, but the policy ({source}) was trained with {name}={value}: "
                 f"drop --env.{name} or pass --env.{name}={value}"
             )
+    # A LeRobot Robot carries one state vector: as the sim robot's env, the object state joins it.
+    as_robot = parser.parse_arg("robot.env.type") == env_cfg.type
+    if env_cfg.action_mode is None and as_robot:  # driven by an end-effector teleoperator of ours
+        env_cfg.action_mode = _declared_by_teleop()
     if env_cfg.action_mode is None:
         env_cfg.action_mode = env_cfg.DEFAULT_ACTION_MODE
     if env_cfg.obs_type is None:
         env_cfg.obs_type = "state"
     if env_cfg.image_size is None:
         env_cfg.image_size = 128
-    # A LeRobot Robot carries one state vector: as the sim robot's env, the object state joins it.
-    as_robot = parser.parse_arg("robot.env.type") == env_cfg.type
     if env_cfg.state_layout is None:
         env_cfg.state_layout = "joined" if as_robot or policy_layout == "joined" else "split"
     #: The env's preprocessor splits a joined state for a policy that reads the two features.
