@@ -17,6 +17,11 @@ appended to ``observation.state`` (``state_layout=joined``, like the ``panda_ros
 policy that reads ``observation.state`` + ``observation.environment_state`` then gets them back
 from the env's preprocessor (``get_env_processors``), which LeRobot runs around the policy.
 
+Without a policy to follow (``lerobot-train --policy.type=...``), a dataset named by
+``--dataset.root`` says it: a sim-robot recording (joined state, named actions) gives the state
+layout and the action mode.  ``--teleop.type=grasp_keyboard_ee|grasp_gamepad`` drives
+``ee_delta_pos_yaw`` (``--teleop.action_mode``) when ``--robot.env.action_mode`` is not given.
+
 Only plain JSON is read (never a pickle); a path that is not a local folder (a Hub repo id) is
 looked up in the local Hub cache only.  A field set on the command line that contradicts the
 policy raises one line naming the flag.
@@ -118,6 +123,32 @@ def _declared_by_type() -> tuple[dict, str]:
     return {"action_mode": cls.ACTION_MODE, "policy_state_layout": "split"}, f"--policy.type={name}"
 
 
+def _declared_by_dataset(env_type: str) -> tuple[dict, str]:
+    """What a dataset named by ``--dataset.root`` was recorded with (``lerobot-train`` without a policy path).
+
+    A dataset recorded from the sim robot (``lerobot-rollout`` / ``lerobot-record --robot.type=sim``)
+    has one joined ``observation.state`` ending in the task's object-state names, and named actions.
+    """
+    from lerobot.configs import parser
+
+    from lerobot_grasp.envs.names import action_mode_of
+
+    root = parser.parse_arg("dataset.root")
+    info = _read_json(Path(root) / "meta" / "info.json") if root else None
+    features = (info or {}).get("features") or {}
+    if not features:
+        return {}, ""
+    out: dict = {}
+    mode = action_mode_of((features.get("action") or {}).get("names"))
+    if mode is not None:
+        out["action_mode"] = mode
+    names = list((features.get(OBS_STATE) or {}).get("names") or [])
+    env_names = list(_task_cls(env_type).env_state_names)
+    if OBS_ENV_STATE not in features and len(names) > len(env_names) and names[-len(env_names):] == env_names:
+        out["policy_state_layout"] = "joined"
+    return out, f"{Path(root) / 'meta' / 'info.json'}"
+
+
 #: Our end-effector teleoperators (``lerobot_grasp.teleop``): they drive a Cartesian action mode.
 _EE_TELEOPS = ("grasp_keyboard_ee", "grasp_gamepad")
 
@@ -137,6 +168,8 @@ def resolve_from_policy(env_cfg) -> None:
 
     policy_dir = _policy_dir()
     declared, source = declared_by_policy(env_cfg.type, policy_dir) if policy_dir else _declared_by_type()
+    if not declared:  # no policy to follow: a dataset on the command line (lerobot-train) says it
+        declared, source = _declared_by_dataset(env_cfg.type)
     declared = {k: v for k, v in declared.items() if v is not None}
     policy_layout = declared.pop("policy_state_layout", None)
     for name, value in declared.items():
