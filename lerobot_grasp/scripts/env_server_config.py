@@ -51,7 +51,9 @@ def server_yaml(env_cfg, listen: list[str], deployment: str | None = None, max_e
     trust = bool(kwargs.pop("trust_remote_code", False))
     plain = lambda v: {k: plain(x) for k, x in v.items()} if isinstance(v, dict) else (  # noqa: E731
         [plain(x) for x in v] if isinstance(v, (list, tuple)) else v)
-    sim = {key: plain(settings[key]) for key in ("type", "task", "fps", "control_mode", "semantics", "state_names",
+    # No `fps`: the server takes it from the package's own sim_settings (an int). Read from a YAML it becomes
+    # a float, which LeRobot 0.7.1's env-server client hands to PyAV as the eval video rate (and PyAV refuses).
+    sim = {key: plain(settings[key]) for key in ("type", "task", "control_mode", "semantics", "state_names",
                                                   "action_names", "robot_type", "features")}
     sim["kwargs"] = plain(kwargs)
     out = {"sim": sim, "deployment": deployment or env_cfg.type, "max_envs": max_envs,
