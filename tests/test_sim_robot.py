@@ -226,14 +226,13 @@ def _segments(info, ep, axis: int):
                     reason="needs Xvfb and xdotool (apt-get install xvfb xdotool)")
 def test_keyboard_teleop_records_under_xvfb(tmp_path):
     """lerobot-record + --teleop.type=grasp_keyboard_ee; real X key events (xdotool) captured by pynput."""
-    display = ":%d" % (90 + os.getpid() % 100)
-    xvfb = subprocess.Popen(["Xvfb", display, "-screen", "0", "640x480x24"], stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL)
-    env = dict(ENV, DISPLAY=display)
+    # -displayfd: Xvfb picks a free display number and writes it once it accepts connections
+    xvfb = subprocess.Popen(["Xvfb", "-displayfd", "1", "-screen", "0", "640x480x24", "-nolisten", "tcp"],
+                            stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
     root = tmp_path / "keyboard"
     rec = None
     try:
-        time.sleep(1.0)
+        env = dict(ENV, DISPLAY=":" + xvfb.stdout.readline().strip())
         log = (tmp_path / "record.log").open("w")
         rec = subprocess.Popen(
             [str(BIN / "lerobot-record"), "--robot.type=sim", "--robot.env.type=grasp_cube",
