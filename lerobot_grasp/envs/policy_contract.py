@@ -17,6 +17,11 @@ appended to ``observation.state`` (``state_layout=joined``, like the ``panda_ros
 policy that reads ``observation.state`` + ``observation.environment_state`` then gets them back
 from the env's preprocessor (``get_env_processors``), which LeRobot runs around the policy.
 
+Without a policy to follow (``lerobot-train --policy.type=...``), a dataset named by
+``--dataset.root`` says it: a sim-robot recording (joined state, named actions) gives the state
+layout and the action mode.  ``--teleop.type=grasp_keyboard_ee|grasp_gamepad`` drives
+``ee_delta_pos_yaw`` (``--teleop.action_mode``) when ``--robot.env.action_mode`` is not given.
+
 Only plain JSON is read (never a pickle); a path that is not a local folder (a Hub repo id) is
 looked up in the local Hub cache only.  A field set on the command line that contradicts the
 policy raises one line naming the flag.
@@ -118,12 +123,53 @@ def _declared_by_type() -> tuple[dict, str]:
     return {"action_mode": cls.ACTION_MODE, "policy_state_layout": "split"}, f"--policy.type={name}"
 
 
+def _declared_by_dataset(env_type: str) -> tuple[dict, str]:
+    """What a dataset named by ``--dataset.root`` was recorded with (``lerobot-train`` without a policy path).
+
+    A dataset recorded from the sim robot (``lerobot-rollout`` / ``lerobot-record --robot.type=sim``)
+    has one joined ``observation.state`` ending in the task's object-state names, and named actions.
+    """
+    from lerobot.configs import parser
+
+    from lerobot_grasp.envs.names import action_mode_of
+
+    root = parser.parse_arg("dataset.root")
+    info = _read_json(Path(root) / "meta" / "info.json") if root else None
+    features = (info or {}).get("features") or {}
+    if not features:
+        return {}, ""
+    out: dict = {}
+    mode = action_mode_of((features.get("action") or {}).get("names"))
+    if mode is not None:
+        out["action_mode"] = mode
+    names = list((features.get(OBS_STATE) or {}).get("names") or [])
+    env_names = list(_task_cls(env_type).env_state_names)
+    if OBS_ENV_STATE not in features and len(names) > len(env_names) and names[-len(env_names):] == env_names:
+        out["policy_state_layout"] = "joined"
+    return out, f"{Path(root) / 'meta' / 'info.json'}"
+
+
+#: Our end-effector teleoperators (``lerobot_grasp.teleop``): they drive a Cartesian action mode.
+_EE_TELEOPS = ("grasp_keyboard_ee", "grasp_gamepad")
+
+
+def _declared_by_teleop() -> str | None:
+    """The action mode ``--teleop.type=grasp_keyboard_ee|grasp_gamepad`` drives (None for other teleops)."""
+    from lerobot.configs import parser
+
+    if parser.get_type_arg("teleop") not in _EE_TELEOPS:
+        return None
+    return parser.parse_arg("teleop.action_mode") or "ee_delta_pos_yaw"
+
+
 def resolve_from_policy(env_cfg) -> None:
     """Fill ``env_cfg``'s unset action_mode / obs_type / image_size from the policy, else the defaults."""
     from lerobot.configs import parser
 
     policy_dir = _policy_dir()
     declared, source = declared_by_policy(env_cfg.type, policy_dir) if policy_dir else _declared_by_type()
+    if not declared:  # no policy to follow: a dataset on the command line (lerobot-train) says it
+        declared, source = _declared_by_dataset(env_cfg.type)
     declared = {k: v for k, v in declared.items() if v is not None}
     policy_layout = declared.pop("policy_state_layout", None)
     for name, value in declared.items():
@@ -135,14 +181,16 @@ def resolve_from_policy(env_cfg) -> None:
                 f"--env.{name}={given}, but the policy ({source}) was trained with {name}={value}: "
                 f"drop --env.{name} or pass --env.{name}={value}"
             )
+    # A LeRobot Robot carries one state vector: as the sim robot's env, the object state joins it.
+    as_robot = parser.parse_arg("robot.env.type") == env_cfg.type
+    if env_cfg.action_mode is None and as_robot:  # driven by an end-effector teleoperator of ours
+        env_cfg.action_mode = _declared_by_teleop()
     if env_cfg.action_mode is None:
         env_cfg.action_mode = env_cfg.DEFAULT_ACTION_MODE
     if env_cfg.obs_type is None:
         env_cfg.obs_type = "state"
     if env_cfg.image_size is None:
         env_cfg.image_size = 128
-    # A LeRobot Robot carries one state vector: as the sim robot's env, the object state joins it.
-    as_robot = parser.parse_arg("robot.env.type") == env_cfg.type
     if env_cfg.state_layout is None:
         env_cfg.state_layout = "joined" if as_robot or policy_layout == "joined" else "split"
     #: The env's preprocessor splits a joined state for a policy that reads the two features.
