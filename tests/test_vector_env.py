@@ -119,6 +119,19 @@ def test_step_before_reset_and_after_close():
         env.sim.step()
 
 
+@pytest.mark.parametrize("single", [False, True], ids=["vector", "single"])
+def test_step_reset_render_after_close_say_closed(single):
+    env = make_single() if single else make_vec(2)
+    env.reset(seed=0)
+    env.close()
+    action = np.zeros(env.action_space.shape)
+    for method, call in [("step", lambda: env.step(action)), ("reset", lambda: env.reset(seed=1)),
+                         ("render", env.render)]:
+        with pytest.raises(RuntimeError, match=rf"^{method}\(\) after close\(\): the environment is closed; "
+                                               "create a new one$"):
+            call()
+
+
 def test_thread_pool_shuts_down():
     import threading
 

@@ -205,10 +205,16 @@ class ManipulationVectorEnv(VectorEnv):
 
     def observe(self) -> dict:
         """The current observation (as the last ``step``/``reset`` returned it)."""
+        self._check_open("observe")
         return self._observe()
 
     # ------------------------------------------------------------------ reset
+    def _check_open(self, method: str) -> None:
+        if getattr(self, "closed", False):
+            raise RuntimeError(f"{method}() after close(): the environment is closed; create a new one")
+
     def reset(self, *, seed=None, options: dict | None = None):
+        self._check_open("reset")
         options = dict(options or {})
         n = self.num_envs
         if seed is not None and not np.isscalar(seed) and any(s is None for s in seed):
@@ -269,6 +275,7 @@ class ManipulationVectorEnv(VectorEnv):
         return np.clip(a, -1.0, 1.0)
 
     def step(self, actions):
+        self._check_open("step")
         if self._needs_reset:
             raise RuntimeError("call reset() before step()")
         a = self._validate_action(actions)
@@ -319,12 +326,14 @@ class ManipulationVectorEnv(VectorEnv):
 
     def render_cameras(self, env_ids=None, cameras=CAMERAS, size=None) -> dict[str, np.ndarray]:
         """Batched camera images ``{camera: (n, H, W, 3) uint8}`` for all envs or ``env_ids``."""
+        self._check_open("render_cameras")
         ids = np.arange(self.num_envs) if env_ids is None else np.asarray(env_ids)
         h, w = size or self.image_size
         return {cam: self.sim.render(ids, cam, h, w) for cam in cameras}
 
     def render(self):
         """Front-camera frames of ``render_env_ids`` at ``render_size`` (HWC uint8)."""
+        self._check_open("render")
         if self.render_mode is None:
             return None
         h, w = self.render_size
