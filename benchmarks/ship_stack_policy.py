@@ -56,6 +56,12 @@ def main() -> None:
     cfg = json.loads((stage / "config.json").read_text())
     cfg["device"] = "cpu"  # runtime-only; portable default
     (stage / "config.json").write_text(json.dumps(cfg, indent=4))
+    for name in ("policy_preprocessor.json", "policy_postprocessor.json"):  # "cuda" fails to load on CPU hosts
+        proc = json.loads((stage / name).read_text())
+        for step in proc["steps"]:
+            if step["registry_name"] == "device_processor":
+                step["config"]["device"] = "cpu"
+        (stage / name).write_text(json.dumps(proc, indent=2))
     ev = json.loads(need[1].read_text())
     shutil.copy2(need[1], stage / "eval_info.json")
     for name, dst in ((src / f"eval_seed{s}" / "eval.png", "eval.png"), (src / f"learning_curve_seed{s}.png", "learning_curve.png")):

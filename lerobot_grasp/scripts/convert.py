@@ -12,6 +12,8 @@ from dataclasses import dataclass, field
 
 import draccus
 
+from lerobot_grasp.scripts import run_cli
+
 
 @dataclass
 class AdapterArgs:
@@ -32,8 +34,7 @@ class ConvertConfig:
     strict: bool = False
 
 
-def main() -> None:
-    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(message)s")
+def convert_cli() -> None:
     cfg = draccus.parse(config_class=ConvertConfig)
     if not cfg.input or not cfg.root:
         raise SystemExit("give --input=FILE.mcap (or a bag folder / .db3) and --root=OUTPUT_DIR")
@@ -43,6 +44,11 @@ def main() -> None:
     opts = ConvertOptions(fps=cfg.fps, action_mode=cfg.action_mode, task=cfg.task, episode_gap_s=cfg.episode_gap_s,
                           image_size=(cfg.image_size, cfg.image_size), strict=cfg.strict)
     print(json.dumps(convert(cfg.input, AdapterConfig.from_yaml(cfg.adapter.config), cfg.repo_id, cfg.root, opts), indent=2))
+
+
+def main() -> None:
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(message)s")
+    run_cli("lerobot-grasp-convert", convert_cli)
 
 
 if __name__ == "__main__":

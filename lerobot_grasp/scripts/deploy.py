@@ -17,6 +17,8 @@ from dataclasses import dataclass, field
 
 import draccus
 
+from lerobot_grasp.scripts import run_cli
+
 
 @dataclass
 class PolicyArgs:
@@ -106,7 +108,7 @@ def deploy(cfg: DeployConfig) -> dict:
 
 def main() -> None:
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(message)s")
-    deploy(draccus.parse(config_class=DeployConfig))
+    run_cli("lerobot-grasp-deploy", lambda: deploy(draccus.parse(config_class=DeployConfig)))
 
 
 if __name__ == "__main__":

@@ -11,6 +11,7 @@ Writes ``eval_info.json``, ``report.md`` and ``eval.png`` to ``--output_dir``.
 """
 
 import logging
+import sys
 
 import draccus
 from dataclasses import dataclass, field
@@ -22,7 +23,7 @@ from lerobot.envs.configs import EnvConfig
 
 import lerobot_grasp.plugin  # noqa: F401
 from lerobot_grasp.envs.configs import GraspCubeEnv
-from lerobot_grasp.scripts import run_cli
+from lerobot_grasp.scripts import env_defaults, run_cli
 
 SUITES = ("levels", "generalization", "all")
 
@@ -109,7 +110,7 @@ def eval_cli(cfg: EvalConfig) -> None:
 
 def main() -> None:
     logging.basicConfig(level=logging.WARNING)
-    run_cli("lerobot-grasp-eval", eval_cli)
+    run_cli("lerobot-grasp-eval", eval_cli, env_defaults=env_defaults(sys.argv[1:]))
 
 
 if __name__ == "__main__":

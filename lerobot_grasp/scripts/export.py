@@ -8,6 +8,8 @@ from dataclasses import dataclass, field
 
 import draccus
 
+from lerobot_grasp.scripts import run_cli
+
 
 @dataclass
 class PolicyArgs:
@@ -21,8 +23,7 @@ class ExportConfig:
     formats: list[str] = field(default_factory=lambda: ["torchscript", "onnx"])
 
 
-def main() -> None:
-    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(message)s")
+def export_cli() -> None:
     cfg = draccus.parse(config_class=ExportConfig)
     if not cfg.policy.path:
         raise SystemExit("give --policy.path=DIR (a LeRobot grasp_ppo pretrained directory)")
@@ -33,6 +34,11 @@ def main() -> None:
 
     meta = export_policy(cfg.policy.path, cfg.output_dir, tuple(cfg.formats))
     print(json.dumps({"output_dir": cfg.output_dir, "files": meta["files"], "parity_max_abs_diff": meta["parity_max_abs_diff"]}, indent=2))
+
+
+def main() -> None:
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(message)s")
+    run_cli("lerobot-grasp-export", export_cli)
 
 
 if __name__ == "__main__":

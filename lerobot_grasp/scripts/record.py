@@ -12,6 +12,7 @@ recorder at any moment leaves a loadable dataset holding every committed episode
 
 
 import logging
+import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -22,7 +23,7 @@ from lerobot.envs.configs import EnvConfig
 
 import lerobot_grasp.plugin  # noqa: F401  (registers env and policy types)
 from lerobot_grasp.envs.configs import GraspCubeEnv
-from lerobot_grasp.scripts import run_cli
+from lerobot_grasp.scripts import env_defaults, run_cli
 
 
 @dataclass
@@ -131,7 +132,7 @@ def record_cli(cfg: RecordConfig) -> dict:
 
 def main() -> None:
     logging.basicConfig(level=logging.WARNING)
-    run_cli("lerobot-grasp-record", record_cli, errors=(FileExistsError, RuntimeError))
+    run_cli("lerobot-grasp-record", record_cli, errors=(FileExistsError, RuntimeError), env_defaults=env_defaults(sys.argv[1:]))
 
 
 if __name__ == "__main__":

@@ -12,6 +12,8 @@ from dataclasses import dataclass
 
 import draccus
 
+from lerobot_grasp.scripts import run_cli
+
 
 @dataclass
 class BridgeConfig:
@@ -26,8 +28,7 @@ class BridgeConfig:
     out: str | None = None
 
 
-def main() -> None:
-    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(message)s")
+def bridge_cli() -> None:
     cfg = draccus.parse(config_class=BridgeConfig)
     from tqdm.auto import tqdm
 
@@ -58,6 +59,11 @@ def main() -> None:
         with open(cfg.out + ".tmp", "w") as f:
             json.dump(out, f, indent=2)
         os.replace(cfg.out + ".tmp", cfg.out)
+
+
+def main() -> None:
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(message)s")
+    run_cli("lerobot-grasp-sim-bridge", bridge_cli)
 
 
 if __name__ == "__main__":

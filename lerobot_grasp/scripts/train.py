@@ -9,6 +9,7 @@
 """
 
 
+import copy
 import datetime as dt
 import json
 import logging
@@ -28,7 +29,7 @@ from lerobot.envs.utils import env_to_policy_features
 from lerobot.utils.constants import ACTION
 
 import lerobot_grasp.plugin  # noqa: F401  (registers env and policy types)
-from lerobot_grasp.scripts import run_cli
+from lerobot_grasp.scripts import arg_value, env_defaults, is_true, policy_env_type, run_cli
 from lerobot_grasp.envs.configs import GraspCubeEnv
 from lerobot_grasp.envs.curriculum import CurriculumConfig
 from lerobot_grasp.policies.grasp_ppo.configuration_grasp_ppo import GraspPPOConfig
@@ -153,6 +154,17 @@ def build(cfg: TrainPPOConfig):
     return runner
 
 
+def portable_config(policy_cfg: GraspPPOConfig) -> GraspPPOConfig:
+    """A copy of ``policy_cfg`` on device ``cpu``, for the processors a checkpoint saves.
+
+    LeRobot sets the runtime device when it loads processors; one saved as ``cuda`` fails to load
+    on a host without CUDA.
+    """
+    out = copy.deepcopy(policy_cfg)
+    out.device = "cpu"
+    return out
+
+
 def _train_config_json(cfg: TrainPPOConfig) -> str:
     return json.dumps(draccus.encode(cfg), indent=2, default=str)
 
@@ -175,7 +187,7 @@ def train(cfg: TrainPPOConfig) -> Path:
         log.info("resumed from %s at iteration %d", last.resolve(), runner.iteration)
     main = runner.dist.is_main
     out.mkdir(parents=True, exist_ok=True)
-    processors = make_grasp_ppo_pre_post_processors(runner.policy.config)
+    processors = make_grasp_ppo_pre_post_processors(portable_config(runner.policy.config))
     train_json = _train_config_json(cfg)
     writer = None
     if main:
@@ -278,7 +290,16 @@ def train_cli(cfg: TrainPPOConfig) -> None:
 def main() -> None:
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(message)s")
     logging.getLogger("lerobot_grasp").setLevel(logging.INFO)
-    run_cli("lerobot-grasp-train", train_cli, errors=(FileExistsError,))
+    args = sys.argv[1:]
+    output_dir = arg_value(args, "output_dir")
+    resumed = [Path(output_dir) / "checkpoints" / "last" / "pretrained_model" / "train_config.json"] \
+        if output_dir and is_true(arg_value(args, "resume")) else []
+    # The default env of TrainPPOConfig, for --env.* flags without --env.type.
+    defaults = {"type": "grasp_cube", "action_mode": "ee_delta_pos_yaw"}
+    if policy_env_type(args):
+        defaults = env_defaults(args)  # the pretrained policy's env: action mode from the policy
+    run_cli("lerobot-grasp-train", train_cli, errors=(FileExistsError,), env_defaults=defaults,
+            config_files=resumed)
 
 
 if __name__ == "__main__":
