@@ -228,14 +228,17 @@ class Recorder:
     def _open(self, features: dict):
         from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
+        from lerobot_grasp.datasets.video import video_backend
+
         if self.root.exists():
             fork(self.root, self.staging)
-            ds = LeRobotDataset.resume(self.s.repo_id, root=self.staging,
+            ds = LeRobotDataset.resume(self.s.repo_id, root=self.staging, video_backend=video_backend(),
                                        image_writer_threads=self.s.image_writer_threads)
         else:
             ds = LeRobotDataset.create(self.s.repo_id, fps=int(self.env.metadata["render_fps"]), features=features,
                                        root=self.staging, robot_type=ROBOT_TYPE, use_videos=self.s.use_videos,
-                                       image_writer_threads=self.s.image_writer_threads)
+                                       image_writer_threads=self.s.image_writer_threads,
+                                       video_backend=video_backend())
         self._add_episode_columns(ds)
         return ds
 

@@ -74,6 +74,8 @@ def convert(recording: str | Path, cfg: AdapterConfig, repo_id: str, root: str |
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
     from tqdm.auto import tqdm
 
+    from lerobot_grasp.datasets.video import video_backend
+
     root = Path(root)
     if root.exists():
         raise FileExistsError(f"{root} exists; choose a new --root (a dataset is never overwritten)")
@@ -94,7 +96,7 @@ def convert(recording: str | Path, cfg: AdapterConfig, repo_id: str, root: str |
     if tmp_root.exists():
         shutil.rmtree(tmp_root)
     ds = LeRobotDataset.create(repo_id, opts.fps, dataset_features(cfg, opts), root=tmp_root,
-                               robot_type=opts.robot_type, use_videos=bool(cfg.cameras))
+                               robot_type=opts.robot_type, use_videos=bool(cfg.cameras), video_backend=video_backend())
     period = int(1e9 / opts.fps)
     state = {"next_t": None, "pending": None, "last_js": None, "frames": 0, "episodes": 0, "ep_frames": 0,
              "arm": None, "grip": None, "act": None, "skipped": 0, "fresh": True}

@@ -42,7 +42,9 @@ _PALETTE = {"cube": (217, 38, 31), "table": (150, 120, 90)}
 def load_dataset(repo_id: str, root: Path | None):
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
-    return LeRobotDataset(repo_id, root=root, video_backend="pyav")
+    from lerobot_grasp.datasets.video import video_backend
+
+    return LeRobotDataset(repo_id, root=root, video_backend=video_backend())
 
 
 def episode_columns(ds, episode: int) -> dict[str, np.ndarray]:
