@@ -104,9 +104,13 @@ def policy_env_type(args: Sequence[str]) -> str | None:
     return env_type if env_type in ENV_TYPES else None
 
 
-def env_defaults(args: Sequence[str], **fields: str) -> dict[str, str]:
-    """A tool's default env for :func:`with_default_env_type`: the ``--policy.path``'s env type, else grasp_cube."""
-    return {"type": policy_env_type(args) or "grasp_cube", **fields}
+def default_env(args: Sequence[str]) -> tuple[dict[str, str], list[Path]]:
+    """The env that ``--env.*`` flags without ``--env.type`` mean (``lerobot-grasp-eval``, ``-record``).
+
+    The ``--policy.path``'s env type, else grasp_cube; no config files besides ``--config_path``.
+    Returns the ``defaults`` and ``config_files`` of :func:`with_default_env_type`.
+    """
+    return {"type": policy_env_type(args) or "grasp_cube"}, []
 
 
 # ---------------------------------------------------------------------------- one-line errors
@@ -156,14 +160,14 @@ def user_error(exc: BaseException, errors: tuple[type[BaseException], ...] = ())
 
 
 def run_cli(name: str, cli: Callable[[], object], errors: tuple[type[BaseException], ...] = (),
-            env_defaults: dict[str, str] | None = None, config_files: Iterable[str | None] = ()) -> None:
+            default_env: Callable[[Sequence[str]], tuple[dict[str, str], list]] | None = None) -> None:
     """Run a CLI; user errors (bad flags, files, Hub, corrupt weights) exit with one ``name: error: ...`` line.
 
-    ``env_defaults``: the tool's default env (see :func:`with_default_env_type`), applied to
-    ``sys.argv`` (LeRobot's parser reads it) when ``--env.*`` flags come without ``--env.type``.
+    ``default_env(args)``: the tool's default env (see :func:`default_env`), added to ``sys.argv``
+    (LeRobot's parser reads it) when ``--env.*`` flags come without ``--env.type``.
     """
-    if env_defaults:
-        sys.argv[1:] = with_default_env_type(sys.argv[1:], env_defaults, config_files)
+    if default_env is not None:
+        sys.argv[1:] = with_default_env_type(sys.argv[1:], *default_env(sys.argv[1:]))
     try:
         cli()
     except Exception as exc:  # noqa: BLE001

@@ -12,6 +12,8 @@ import sys
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
+from lerobot_grasp.scripts import ENV_TYPES, arg_value, policy_env_type
+
 #: A default that is not checked against the config (machine- or policy-dependent).
 UNCHECKED = object()
 
@@ -50,17 +52,20 @@ class Tool:
     env: bool = False
     footer: tuple[str, ...] = field(default_factory=tuple)
 
-    def options(self, env_type: str = "grasp_cube") -> list[Opt]:
+    def options(self, env_type: str = "grasp_cube", explicit_env_type: bool = False) -> list[Opt]:
         opts = [o for _, sec in self.sections for o in sec]
-        return opts + (list(env_options(self.name, env_type)) if self.env else [])
+        return opts + (list(env_options(self.name, env_type, explicit_env_type)) if self.env else [])
 
 
 ACTION_MODES = "joint_pos | joint_vel | ee_delta | ee_delta_pos | ee_delta_pos_yaw"
 
 
-def env_options(tool: str, env_type: str) -> tuple[Opt, ...]:
-    action_default = "ee_delta_pos_yaw" if tool == "lerobot-grasp-train" else {
-        "grasp_cube": "joint_pos", "stack_blocks": "ee_delta_pos_yaw"}
+def env_options(tool: str, env_type: str, explicit_env_type: bool = False) -> tuple[Opt, ...]:
+    """The env fields; ``explicit_env_type``: ``--env.type`` is on the command line."""
+    # The task's default action mode; lerobot-grasp-train's own default env (no --env.type) sets its own.
+    action_default = {"grasp_cube": "joint_pos", "stack_blocks": "ee_delta_pos_yaw"}
+    if tool == "lerobot-grasp-train" and not explicit_env_type:
+        action_default = "ee_delta_pos_yaw"
     opts = [
         Opt("env.type", env_type, "grasp_cube | stack_blocks (default grasp_cube, or the --policy.path's task)"),
         Opt("env.curriculum_level", 0, "level every episode starts at (grasp_cube 0-3, stack_blocks 0-2)"),
@@ -276,8 +281,6 @@ _tool(Tool(
 
 
 def selected_env_type(args: Sequence[str]) -> str:
-    from lerobot_grasp.scripts import ENV_TYPES, arg_value, policy_env_type
-
     t = arg_value(args, "env.type") or policy_env_type(args) or "grasp_cube"
     return t if t in ENV_TYPES else "grasp_cube"
 
@@ -285,11 +288,12 @@ def selected_env_type(args: Sequence[str]) -> str:
 def render(name: str, args: Sequence[str] = ()) -> str:
     tool = TOOLS[name]
     env_type = selected_env_type(args)
+    explicit = arg_value(args, "env.type") is not None
     lines = [f"usage: {name} [--FIELD=VALUE ...]", tool.summary, ""]
     lines += [f"  {e}" for e in tool.examples] + [""]
     sections = list(tool.sections)
     if tool.env:
-        sections.append((f"env (--env.type={env_type})", env_options(name, env_type)))
+        sections.append((f"env (--env.type={env_type})", env_options(name, env_type, explicit)))
     width = max(len(o.flag) for _, opts in sections for o in opts) + 4
     dwidth = min(26, max(len(o.shown_for(env_type)) for _, opts in sections for o in opts))
     for title, opts in sections:

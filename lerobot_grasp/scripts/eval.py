@@ -1,6 +1,6 @@
 """``lerobot-grasp-eval``: success / grasp / lift / hold rates per curriculum level and under shift.
 
-    lerobot-grasp-eval --policy.path=policies/grasp_cube_ppo --env.action_mode=ee_delta_pos
+    lerobot-grasp-eval --policy.path=policies/grasp_cube_ppo --env.action_mode=ee_delta_pos_yaw
     lerobot-grasp-eval --policy.type=grasp_expert --suite=all --n_episodes=200
     lerobot-grasp-eval --env.type=stack_blocks --policy.type=stack_expert --suite=levels
 
@@ -11,7 +11,6 @@ Writes ``eval_info.json``, ``report.md`` and ``eval.png`` to ``--output_dir``.
 """
 
 import logging
-import sys
 
 import draccus
 from dataclasses import dataclass, field
@@ -23,7 +22,7 @@ from lerobot.envs.configs import EnvConfig
 
 import lerobot_grasp.plugin  # noqa: F401
 from lerobot_grasp.envs.configs import GraspCubeEnv
-from lerobot_grasp.scripts import env_defaults, run_cli
+from lerobot_grasp.scripts import default_env, run_cli
 
 SUITES = ("levels", "generalization", "all")
 
@@ -110,7 +109,7 @@ def eval_cli(cfg: EvalConfig) -> None:
 
 def main() -> None:
     logging.basicConfig(level=logging.WARNING)
-    run_cli("lerobot-grasp-eval", eval_cli, env_defaults=env_defaults(sys.argv[1:]))
+    run_cli("lerobot-grasp-eval", eval_cli, default_env=default_env)
 
 
 if __name__ == "__main__":

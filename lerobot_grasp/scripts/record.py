@@ -12,7 +12,6 @@ recorder at any moment leaves a loadable dataset holding every committed episode
 
 
 import logging
-import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -23,7 +22,7 @@ from lerobot.envs.configs import EnvConfig
 
 import lerobot_grasp.plugin  # noqa: F401  (registers env and policy types)
 from lerobot_grasp.envs.configs import GraspCubeEnv
-from lerobot_grasp.scripts import env_defaults, run_cli
+from lerobot_grasp.scripts import default_env, run_cli
 
 
 @dataclass
@@ -132,7 +131,7 @@ def record_cli(cfg: RecordConfig) -> dict:
 
 def main() -> None:
     logging.basicConfig(level=logging.WARNING)
-    run_cli("lerobot-grasp-record", record_cli, errors=(FileExistsError, RuntimeError), env_defaults=env_defaults(sys.argv[1:]))
+    run_cli("lerobot-grasp-record", record_cli, errors=(FileExistsError, RuntimeError), default_env=default_env)
 
 
 if __name__ == "__main__":

@@ -29,7 +29,7 @@ from lerobot.envs.utils import env_to_policy_features
 from lerobot.utils.constants import ACTION
 
 import lerobot_grasp.plugin  # noqa: F401  (registers env and policy types)
-from lerobot_grasp.scripts import arg_value, env_defaults, is_true, policy_env_type, run_cli
+from lerobot_grasp.scripts import arg_value, is_true, policy_env_type, run_cli
 from lerobot_grasp.envs.configs import GraspCubeEnv
 from lerobot_grasp.envs.curriculum import CurriculumConfig
 from lerobot_grasp.policies.grasp_ppo.configuration_grasp_ppo import GraspPPOConfig
@@ -37,9 +37,13 @@ from lerobot_grasp.policies.grasp_ppo.configuration_grasp_ppo import GraspPPOCon
 log = logging.getLogger("lerobot_grasp.train")
 
 
+#: The env of TrainPPOConfig (also what ``--env.*`` flags without ``--env.type`` refer to).
+DEFAULT_ENV = {"type": "grasp_cube", "action_mode": "ee_delta_pos_yaw"}
+
+
 @dataclass
 class TrainPPOConfig:
-    env: EnvConfig = field(default_factory=lambda: GraspCubeEnv(action_mode="ee_delta_pos_yaw"))
+    env: EnvConfig = field(default_factory=lambda: GraspCubeEnv(action_mode=DEFAULT_ENV["action_mode"]))
     policy: GraspPPOConfig = field(default_factory=GraspPPOConfig)
     num_envs: int = 2048
     max_iterations: int = 5000
@@ -279,6 +283,20 @@ def resume_config(cfg: TrainPPOConfig, argv: list[str]) -> TrainPPOConfig:
     return draccus.parse(config_class=TrainPPOConfig, config_path=str(saved), args=args)
 
 
+def default_env(args: list[str]) -> tuple[dict[str, str], list[Path]]:
+    """The env that ``--env.*`` flags without ``--env.type`` mean: TrainPPOConfig's default env.
+
+    A ``--policy.path`` trained on a task: that task (action mode from the policy); a resumed run
+    (``--resume=true --output_dir=D``): its saved config names the env, nothing is added.
+    """
+    output_dir = arg_value(args, "output_dir")
+    resumed = [Path(output_dir) / "checkpoints" / "last" / "pretrained_model" / "train_config.json"] \
+        if output_dir and is_true(arg_value(args, "resume")) else []
+    if policy_env_type(args):
+        return {"type": policy_env_type(args)}, resumed
+    return dict(DEFAULT_ENV), resumed
+
+
 @parser.wrap()
 def train_cli(cfg: TrainPPOConfig) -> None:
     if cfg.resume:
@@ -290,16 +308,7 @@ def train_cli(cfg: TrainPPOConfig) -> None:
 def main() -> None:
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(message)s")
     logging.getLogger("lerobot_grasp").setLevel(logging.INFO)
-    args = sys.argv[1:]
-    output_dir = arg_value(args, "output_dir")
-    resumed = [Path(output_dir) / "checkpoints" / "last" / "pretrained_model" / "train_config.json"] \
-        if output_dir and is_true(arg_value(args, "resume")) else []
-    # The default env of TrainPPOConfig, for --env.* flags without --env.type.
-    defaults = {"type": "grasp_cube", "action_mode": "ee_delta_pos_yaw"}
-    if policy_env_type(args):
-        defaults = env_defaults(args)  # the pretrained policy's env: action mode from the policy
-    run_cli("lerobot-grasp-train", train_cli, errors=(FileExistsError,), env_defaults=defaults,
-            config_files=resumed)
+    run_cli("lerobot-grasp-train", train_cli, errors=(FileExistsError,), default_env=default_env)
 
 
 if __name__ == "__main__":
