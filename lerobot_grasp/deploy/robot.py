@@ -1,7 +1,11 @@
 """A LeRobot ``Robot`` for the ROS 2-connected Panda, so ``lerobot-record`` works on real hardware.
 
     lerobot-record --robot.type=panda_ros2 --robot.adapter_config=configs/deploy_panda_ros2.yaml \\
-        --dataset.repo_id=local/panda_demos --dataset.single_task="Grasp the red cube and lift it." ...
+        --teleop.type=TELEOP --dataset.repo_id=local/panda_demos \\
+        --dataset.single_task="Grasp the red cube and lift it." ...
+
+(LeRobot 0.7's ``lerobot-record`` records teleoperation: ``TELEOP`` is a teleoperator whose
+actions are this robot's.)
 
 Observations: the 29 ``agent_pos`` values of the sim (``joint_pos`` layout: q, dq, gripper opening,
 fingertips, previous action; named ``joint1.pos`` ...), then the 10 ``environment_state`` values
