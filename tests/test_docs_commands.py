@@ -61,7 +61,8 @@ DEFAULT_OUTPUTS = {"lerobot-grasp-eval": "output_dir", "lerobot-grasp-record": "
                    "lerobot-grasp-train": "output_dir", "lerobot-eval": "output_dir",
                    "lerobot-grasp-export": "output_dir", "lerobot-grasp-replay": "output"}
 #: Flags whose value is a path the command writes: moved under the test's temporary folder.
-OUTPUT_FLAGS = ("output_dir", "dataset.root", "output", "out", "root")
+OUTPUT_FLAGS = {"output_dir", "output", "out"}
+OUTPUT_FLAGS_OF = {"lerobot-grasp-record": {"dataset.root"}, "lerobot-grasp-convert": {"root"}}
 #: Commands run short (the rest are parsed): the CPU tools that finish in seconds.
 RUNNABLE = {"lerobot-grasp-eval", "lerobot-grasp-record", "lerobot-grasp-replay", "lerobot-grasp-export",
             "lerobot-grasp-push", "lerobot-grasp-train", "lerobot-eval", "python-c"}
@@ -280,7 +281,7 @@ def shorten(cmd: Command, tmp: Path) -> list[str]:
             flag, value = a[2:].split("=", 1)
             if flag == "max_minutes":
                 continue
-            if flag in OUTPUT_FLAGS:
+            if flag in OUTPUT_FLAGS | OUTPUT_FLAGS_OF.get(prog, set()):
                 value = str(tmp / flag.replace(".", "_") / Path(value).name)
             a = f"--{flag}={small.get(flag, value)}"
         out.append(a)
@@ -342,6 +343,16 @@ def test_command_runs_short(cmd, hub_repos, tmp_path, monkeypatch):
     run_in_process(cmd.program, args if cmd.program != "python-c" else cmd.argv[1:])
     if not before:
         assert not (REPO / "outputs").exists(), f"{cmd.where} wrote into the checkout's outputs/"
-    written = [p for p in tmp_path.rglob("*") if p.is_file()]
-    if cmd.program not in ("lerobot-grasp-push", "python-c"):
-        assert written, f"{cmd.where}: the short run wrote nothing"
+    if cmd.program in PRODUCES:
+        assert list(tmp_path.rglob(PRODUCES[cmd.program])), f"{cmd.where}: no {PRODUCES[cmd.program]} written"
+    if cmd.program == "lerobot-grasp-push":
+        from conftest import HUB
+
+        repo_id = flags(cmd.argv)["repo_id"]
+        assert any(rid == repo_id and repo.commits for (_, rid), repo in HUB.hub.repos.items())
+
+
+#: What each short run leaves under its temporary folder.
+PRODUCES = {"lerobot-grasp-eval": "eval_info.json", "lerobot-eval": "eval_info.json",
+            "lerobot-grasp-record": "meta/info.json", "lerobot-grasp-train": "checkpoints/last/pretrained_model/*.safetensors",
+            "lerobot-grasp-replay": "*.rrd", "lerobot-grasp-export": "export.json"}
