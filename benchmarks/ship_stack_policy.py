@@ -18,6 +18,10 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_stack_learning import summarise  # noqa: E402
 
+from lerobot_grasp.datasets import cards  # noqa: E402
+
+STACK_DATA = cards.RL_NO_DATASET + (" An auxiliary behaviour-cloning term labels the learner's own states with "
+                                    "the scripted `stack_expert` (no recorded demonstrations).")
 WEIGHT_FILES = ("config.json", "model.safetensors", "policy_preprocessor.json", "policy_postprocessor.json",
                 "train_config.json")
 
@@ -86,12 +90,12 @@ def main() -> None:
                         f"**{o['pc_success']:.0f}%** three-block success over {o['n_episodes']} episodes.\n\n")
     def when(h):
         return "not reached" if h is None else f"{h['wall_s'] / 60:.1f} min, {h['env_steps'] / 1e6:.1f}M env steps (iteration {h['iteration']})"
-    card = f"""---
-library_name: lerobot
-tags: [lerobot, lerobot_grasp, ppo, reinforcement-learning, mujoco, franka, stack_blocks]
-license: apache-2.0
----
+    sec = cards.policy_sections(cfg["input_features"], "stack_blocks", STACK_DATA)
+    front = cards.front_matter(cards.card_yaml("policy", "stack_blocks", ["reinforcement-learning", "ppo", "grasp_ppo"]))
+    card = f"""{front}
 # stack_blocks_ppo
+
+Part of [lerobot-grasp]({cards.PROJECT_URL}).
 
 A `grasp_ppo` policy (Gaussian actor-critic MLP {cfg.get('actor_hidden_dims')}, observation
 normaliser inside the model) trained with **PPO plus an auxiliary behaviour-cloning term against
@@ -105,6 +109,8 @@ through the success-gated curriculum lift 1 -> stack 2 -> stack 3 (docs/STACK_BL
   `observation.environment_state` (49).  15 s episodes.
 * Success, level 2: blue on green on red (xy within 2 cm, height gaps 5 cm +- 8 mm), no pad
   touching any block, the tower still, for 10 consecutive steps.
+
+{chr(10).join(sec["statement"] + [""] + sec["training_data"] + [""] + sec["sensors"])}
 
 ## Use
 ```bash
@@ -128,6 +134,8 @@ deterministic; rates = "happened in the episode", Wilson 95% intervals; `eval_in
 {chr(10).join(table)}
 
 Grasp success rate = `grasp`; stack completion rate = `success` (the level's goal).
+
+{chr(10).join(sec["limitations"])}
 """
     (stage / "README.md").write_text(card)
     if args.dest.exists():

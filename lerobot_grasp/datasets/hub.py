@@ -169,10 +169,16 @@ def resolve_pretrained(path_or_repo: str) -> Path:
 
 
 def policy_card(path: Path, repo_id: str, command: str | None = None) -> str:
-    """Model card of a grasp_ppo (or any) pretrained dir: metrics, curriculum, env version, command."""
-    from huggingface_hub import ModelCard, ModelCardData
+    """Model card of a grasp_ppo (or any) pretrained dir: metrics, curriculum, env version, command.
+
+    YAML: ``pipeline_tag: robotics``, ``license``, ``datasets`` (the ``train_config.json``'s
+    dataset, if it was trained on one); sections on the training data, sensors and limitations,
+    and the producing command with temporary paths replaced (:func:`cards.public_command`).
+    """
+    from huggingface_hub import ModelCard
 
     import lerobot_grasp
+    from lerobot_grasp.datasets import cards
 
     path = Path(path)
     cfg = json.loads((path / "config.json").read_text())
@@ -184,23 +190,44 @@ def policy_card(path: Path, repo_id: str, command: str | None = None) -> str:
     eval_path = path / "eval_info.json"
     evals = json.loads(eval_path.read_text()) if eval_path.exists() else {}
     env = train.get("env", {})
+    env_type = env.get("type")
+    dataset_id = (train.get("dataset") or {}).get("repo_id")
+    datasets = [dataset_id] if dataset_id else []
+    pretrained = (train.get("policy") or {}).get("pretrained_path")
+    versions = summary.get("versions") or {}
+    if datasets:
+        data = [f"Trained by imitation on the dataset `{dataset_id}` (LeRobot's `lerobot-train`)."]
+    else:
+        data = [cards.RL_NO_DATASET]
+    if pretrained:
+        data.append(f"It started from the pretrained policy `{cards.public_path(str(pretrained))}`.")
+    sections = cards.policy_sections(cfg.get("input_features", {}), env_type, " ".join(data))
+    version_line = (", ".join(f"{k} {v}" for k, v in versions.items()) + " (at training)" if versions else
+                    f"not recorded at training (card written with lerobot_grasp {lerobot_grasp.__version__})")
     lines = [
         f"# {repo_id}",
         "",
-        f"A `{cfg.get('type')}` policy for the lerobot-grasp task `{env.get('type', '?')}` (MuJoCo, Franka Panda), "
-        f"lerobot_grasp {lerobot_grasp.__version__}.",
+        f"A `{cfg.get('type')}` policy for the [lerobot-grasp]({cards.PROJECT_URL}) task `{env_type or '?'}` "
+        "(MuJoCo, Franka Panda).",
+        "",
+        *sections["statement"],
+        "",
+        *sections["training_data"],
         "",
         "## Use",
         "",
-        f"```bash\nlerobot-eval --policy.path={repo_id} --env.type={env.get('type', 'grasp_cube')} "
+        f"```bash\nlerobot-eval --policy.path={repo_id} --env.type={env_type or 'grasp_cube'} "
         f"--env.action_mode={env.get('action_mode', 'joint_pos')} --eval.n_episodes=50 --eval.batch_size=50\n```",
         "",
         "## Environment",
         "",
-        f"- env `{env.get('type')}`, action_mode `{env.get('action_mode')}`, obs_type `{env.get('obs_type')}`, "
+        f"- env `{env_type}`, action_mode `{env.get('action_mode')}`, obs_type `{env.get('obs_type')}`, "
         f"fps {env.get('fps')}, episode_length {env.get('episode_length')}",
         f"- curriculum: {json.dumps(train.get('curriculum', {}))}",
         f"- final curriculum level: {summary.get('final_curriculum_level', '?')}",
+        f"- versions: {version_line}",
+        "",
+        *sections["sensors"],
         "",
         "## Metrics",
         "",
@@ -213,7 +240,8 @@ def policy_card(path: Path, repo_id: str, command: str | None = None) -> str:
         for r in rows:
             lines.append(f"| {r['condition']} | {r['success_rate'] * 100:.0f}% | {r['grasp_rate'] * 100:.0f}% | "
                          f"{r['lift_rate'] * 100:.0f}% |")
-    lines += ["", "## Produced by", "", f"```bash\n{command or train.get('command', 'lerobot-grasp-train')}\n```"]
-    data = ModelCardData(license="apache-2.0", library_name="lerobot",
-                         tags=["lerobot", "lerobot-grasp", "robotics", "reinforcement-learning", "mujoco"])
-    return str(ModelCard(f"---\n{data.to_yaml()}\n---\n\n" + "\n".join(lines) + "\n"))
+    produced_by = cards.public_command(command or train.get("command") or "lerobot-grasp-train")
+    lines += ["", *sections["limitations"], "", "## Produced by", "", f"```bash\n{produced_by}\n```"]
+    meta = cards.card_yaml("policy", env_type, ["imitation-learning" if datasets else "reinforcement-learning",
+                                                str(cfg.get("type"))], datasets)
+    return str(ModelCard(cards.front_matter(meta) + "\n\n" + "\n".join(lines) + "\n"))

@@ -26,6 +26,7 @@ import json
 import logging
 import os
 import platform
+import re
 import shutil
 import sys
 from dataclasses import dataclass, field
@@ -278,6 +279,7 @@ class Recorder:
             env_block = {"type": self.env_cfg.type, **draccus.encode(self.env_cfg)}
         return {
             "format": "lerobot_grasp recording v1",
+            "repo_id": self.s.repo_id,
             "env": env_block,
             "gym_id": getattr(self.env_cfg, "gym_id", None),
             "task_description": self.env.task_description,
@@ -425,12 +427,18 @@ class Recorder:
 
 # ----------------------------------------------------------------------------- dataset card
 def card_description(side: dict, meta=None) -> str:
+    """The dataset card's description: provenance, sensors, limitations (see :mod:`lerobot_grasp.datasets.cards`)."""
+    from lerobot_grasp.datasets import cards
+
     st = side.get("stats", {})
     prov = side.get("provenance", {})
     env = side.get("env", {})
+    features = meta.info.features if meta is not None else {}
     lines = [
-        f"Rollouts recorded with [lerobot-grasp](https://github.com/) (`lerobot-grasp-record`) in MuJoCo: "
+        f"Rollouts recorded with [lerobot-grasp]({cards.PROJECT_URL}) (`lerobot-grasp-record`) in MuJoCo: "
         f"task `{env.get('type', '?')}` ({side.get('gym_id')}), \"{side.get('task_description')}\".",
+        "",
+        cards.simulated_statement("dataset"),
         "",
         f"- **Policy:** {prov.get('policy', '?')}",
         f"- **Episodes:** {st.get('episodes', 0)}, success rate "
@@ -442,31 +450,72 @@ def card_description(side: dict, meta=None) -> str:
         f"- **Versions:** " + ", ".join(f"{k} {v}" for k, v in side.get("versions", {}).items()),
         f"- **Seeds:** episode `i` was played with seed `{side.get('seed')} + i` "
         "(`env.reset(seed=...)` reproduces it)",
-        f"- **Command:** `{prov.get('command', '?')}`",
+        f"- **Command:** `{cards.public_command(prov.get('command', '?'))}`",
         "",
         "Per-episode `success`, `sum_reward`, `curriculum_level` and `seed` are columns of "
         "`meta/episodes/`; `sim.qpos` (MuJoCo joint positions) drives `lerobot-grasp-replay`'s 3D scene; "
         "`next.info` holds the reward terms and phase flags named in `meta/info.json`.",
+        "",
+        *[line.replace("## ", "### ", 1) for line in cards.sensors(features, env.get("type"))],
+        "",
+        *[line.replace("## ", "### ", 1) for line in cards.limitations("dataset", env.get("type"))],
     ]
     return "\n".join(lines)
 
 
-def write_dataset_card(root: Path, side: dict, meta) -> None:
-    """``README.md``: LeRobot's dataset card with the recording's provenance as its description."""
+def dataset_card(side: dict, meta) -> str:
+    """``README.md`` of a dataset: LeRobot's dataset card with our YAML and the recording's provenance."""
     from lerobot.datasets.utils import create_lerobot_dataset_card
 
+    from lerobot_grasp.datasets import cards
+
+    env_type = side.get("env", {}).get("type")
+    yaml_meta = cards.card_yaml("dataset", env_type, [])
     card = create_lerobot_dataset_card(
-        tags=["lerobot-grasp", "mujoco", "simulation", side.get("env", {}).get("type", "")],
-        dataset_info=meta.info, license="apache-2.0", repo_id=meta.repo_id,
+        tags=[t for t in yaml_meta["tags"] if t.lower() != "lerobot"], dataset_info=meta.info,
+        license=cards.LICENSE, repo_id=meta.repo_id, url=cards.PROJECT_URL, paper="none (a software project)",
         dataset_description=card_description(side, meta),
+        citation_bibtex=("@software{lerobot_grasp,\n  title = {lerobot-grasp: MuJoCo Franka manipulation for LeRobot},\n"
+                         f"  url = {{{cards.PROJECT_URL}}},\n  version = {{{side.get('versions', {}).get('lerobot_grasp', '')}}}\n}}"),
     )
+    card.data.pipeline_tag = cards.PIPELINE_TAG
+    return str(card)
+
+
+def write_dataset_card(root: Path, side: dict, meta) -> None:
+    """Write :func:`dataset_card` as ``root/README.md`` (atomically)."""
     tmp = root / "README.md.tmp"
-    tmp.write_text(str(card))
+    tmp.write_text(dataset_card(side, meta))
     os.replace(tmp, root / "README.md")
 
 
+def rewrite_dataset_card(root: Path) -> Path:
+    """Regenerate ``root/README.md`` of a recorded dataset from its metadata and sidecar (no re-recording)."""
+    from lerobot.datasets.dataset_metadata import LeRobotDatasetMetadata
+
+    root = Path(root)
+    side_path = root / SIDECAR
+    if not side_path.exists():
+        raise FileNotFoundError(f"{root} has no {SIDECAR}: not recorded by lerobot-grasp-record")
+    side = json.loads(side_path.read_text())
+    repo_id = side.get("repo_id") or _card_repo_id(root)
+    meta = LeRobotDatasetMetadata(repo_id, root=root)
+    write_dataset_card(root, side, meta)
+    return root / "README.md"
+
+
+def _card_repo_id(root: Path) -> str:
+    """The repo id the existing card names (its visualizer link), else ``local/<dir name>``."""
+    card = root / "README.md"
+    m = re.search(r"visualize_dataset\?path=([\w.-]+/[\w.-]+)", card.read_text()) if card.exists() else None
+    return m.group(1) if m else f"local/{root.name}"
+
+
 def command_line() -> str:
-    return " ".join([Path(sys.argv[0]).name, *sys.argv[1:]])
+    """This process's command line, as a card or sidecar may show it (temporary paths replaced)."""
+    from lerobot_grasp.datasets.cards import public_command
+
+    return public_command(" ".join([Path(sys.argv[0]).name, *sys.argv[1:]]))
 
 
 def load_episode_table(root: Path):

@@ -254,7 +254,7 @@ def train(cfg: TrainPPOConfig) -> Path:
                    "train_wall_s": runner.wall_s, "final_curriculum_level": runner.curriculum.level,
                    "best_eval_success": runner.best_eval, "reached_target_at": runner.reached_target_at,
                    "median_rollout_s": _median(runner.history, "rollout_s"),
-                   "median_update_s": _median(runner.history, "update_s")}
+                   "median_update_s": _median(runner.history, "update_s"), "versions": _versions()}
         (out / "train_summary.json").write_text(json.dumps(summary, indent=1))
         log.info("training stopped (%s): %s", stop_reason, summary)
         if cfg.policy.push_to_hub:  # --policy.push_to_hub=true --policy.repo_id=user/name
@@ -265,6 +265,19 @@ def train(cfg: TrainPPOConfig) -> Path:
             card = policy_card(pretrained, cfg.policy.repo_id, command=command_line())
             log.info("pushed to %s", push_policy(pretrained, cfg.policy.repo_id, private=bool(cfg.policy.private), card=card))
     return out / "checkpoints" / "last"
+
+
+def _versions() -> dict[str, str]:
+    """What the policy was trained with (model cards name the env version)."""
+    import platform
+
+    import lerobot
+    import mujoco
+
+    import lerobot_grasp
+
+    return {"lerobot_grasp": lerobot_grasp.__version__, "lerobot": lerobot.__version__, "mujoco": mujoco.__version__,
+            "torch": torch.__version__.split("+")[0], "python": platform.python_version()}
 
 
 def _median(history: list[dict], key: str) -> float | None:

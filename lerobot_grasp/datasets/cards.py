@@ -1,0 +1,155 @@
+"""What every lerobot-grasp Hub card says: YAML metadata, sensors, limitations, the producing command.
+
+Shared by the model card (:func:`lerobot_grasp.datasets.hub.policy_card`, benchmarks/ship_stack_policy.py)
+and the dataset card (:func:`lerobot_grasp.datasets.recorder.write_dataset_card`).
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import tempfile
+from pathlib import Path
+
+PROJECT_URL = "https://github.com/lerobot-grasp/lerobot-grasp"
+LICENSE = "apache-2.0"
+PIPELINE_TAG = "robotics"
+
+#: ``observation.environment_state`` of each task, in words.
+ENV_STATE = {
+    "grasp_cube": "the cube's position and orientation (quaternion) and the cube-minus-TCP offset",
+    "stack_blocks": "each block's position and orientation (quaternion), its offsets to the TCP and to its "
+                    "target on the tower, the offsets of the block to move next, and which block that is",
+}
+CAMERAS = {"front": "fixed camera in front of the table", "wrist": "camera on the Panda's hand"}
+
+
+def simulated_statement(kind: str) -> str:
+    """The one paragraph every card carries (``kind``: ``dataset`` or ``policy``)."""
+    what = ("Every frame of this dataset was generated" if kind == "dataset" else
+            "This policy was trained and evaluated")
+    return (f"**Simulated, with privileged state.** {what} in MuJoCo simulation "
+            "(a Franka Panda model), not on a real robot.  `observation.environment_state` is the exact "
+            "object pose read from the simulator (privileged state): a real robot does not have it and "
+            "needs a pose estimate from its own perception instead (docs/DEPLOY.md takes it from a ROS 2 "
+            "pose topic).")
+
+
+def sensors(features: dict[str, dict], env_type: str | None) -> list[str]:
+    """A "Sensors" section: what each observation feature is (``features``: key -> {"shape": ...})."""
+    lines = ["## Sensors", ""]
+    for key, feat in features.items():
+        shape = list(feat.get("shape") or [])
+        dims = "x".join(map(str, shape))
+        if key == "observation.state":
+            lines.append(f"- `observation.state` ({dims}): the robot's own state, as a real Panda reports it: "
+                         "joint positions and velocities, gripper opening, fingertip positions and the previous "
+                         "action.")
+        elif key == "observation.environment_state":
+            what = ENV_STATE.get(env_type or "", "the objects' poses")
+            lines.append(f"- `observation.environment_state` ({dims}): {what} -- **privileged**: exact, from the "
+                         "simulator, not a sensor reading.")
+        elif key.startswith("observation.images."):
+            cam = key.rsplit(".", 1)[1]
+            h, w = (shape[-3], shape[-2]) if len(shape) == 3 and shape[-1] == 3 else (shape[-2], shape[-1])
+            lines.append(f"- `{key}` ({h}x{w} RGB): rendered {CAMERAS.get(cam, cam + ' camera')}.")
+        elif key == "sim.qpos":
+            lines.append(f"- `sim.qpos` ({dims}): MuJoCo joint positions of the whole scene (privileged; "
+                         "replay and exact reproduction only).")
+        elif key in ("next.reward", "next.success", "next.info"):
+            lines.append(f"- `{key}` ({dims}): computed from the simulator's state (privileged).")
+    has_cam = any(k.startswith("observation.images.") for k in features)
+    lines += ["", "Cameras: " + ("rendered by MuJoCo (no noise, blur or exposure effects)." if has_cam else
+                                 "none (state only).")]
+    return lines
+
+
+def limitations(kind: str, env_type: str | None) -> list[str]:
+    """A "Limitations" section (``kind``: ``dataset`` or ``policy``)."""
+    lines = [
+        "## Limitations",
+        "",
+        "- Simulation only: no claim is made about a real robot; the dynamics, contacts and (if any) rendered "
+        "images differ from the real world.",
+        "- Privileged object state: on a real robot `observation.environment_state` must come from a pose "
+        "estimator, with its noise, latency and failures, none of which is simulated here.",
+        f"- One task distribution: {'three 5 cm blocks' if env_type == 'stack_blocks' else 'a 5 cm cube (distractors at the last level)'} on a "
+        "table, the curriculum levels and randomisation presets of lerobot-grasp; other objects, scenes or "
+        "robots are out of distribution.",
+    ]
+    if kind == "policy":
+        lines.append("- Success rates are measured in the same simulator, on held-out seeds of that distribution.")
+    else:
+        lines.append("- Demonstrations by a scripted or learned policy, not by people: one strategy, "
+                     "no recoveries from human-like mistakes.")
+    return lines
+
+
+def _temp_roots() -> list[str]:
+    roots = {tempfile.gettempdir(), "/tmp", "/var/tmp", "/dev/shm"}
+    return sorted({os.path.realpath(r) for r in roots} | roots, key=len, reverse=True)
+
+
+def public_path(path: str, cwd: str | None = None) -> str:
+    """A path as a public card may show it: temporary dirs -> ``<tmp>/NAME``, the checkout -> relative."""
+    name = Path(path).name
+    parts = Path(path).parts
+    if any(p.startswith("pytest-of-") for p in parts) or any(
+            p.startswith(".") and p not in (".", "..") and i < len(parts) - 1 for i, p in enumerate(parts)):
+        return f"<tmp>/{name}"  # pytest's tmp_path, or a hidden scratch dir (mktemp -d outputs/.x.XXXX)
+    if os.path.isabs(path):
+        real = os.path.realpath(path)
+        for root in _temp_roots():
+            if real == root or real.startswith(root.rstrip("/") + "/") or path.startswith(root.rstrip("/") + "/"):
+                return f"<tmp>/{name}"
+        here = os.path.realpath(cwd or os.getcwd())
+        if real.startswith(here.rstrip("/") + "/"):
+            return os.path.relpath(real, here)
+        home = os.path.expanduser("~")
+        if home not in ("", "/") and path.startswith(home.rstrip("/") + "/"):
+            return "~/" + path[len(home.rstrip("/")) + 1:]
+    return path
+
+
+_PATHISH = re.compile(r"(?<![\w<])((?:/|\.{0,2}[\w-]*/)[^\s'\"=,\]]*)")
+
+
+def public_command(command: str, cwd: str | None = None) -> str:
+    """``command`` as a card shows it: temporary and machine-specific paths replaced (see :func:`public_path`)."""
+    return _PATHISH.sub(lambda m: public_path(m.group(1), cwd), command)
+
+
+def card_yaml(kind: str, env_type: str | None, tags: list[str], datasets: list[str] | None = None) -> dict:
+    """The card's YAML metadata (``kind``: ``policy`` or ``dataset``)."""
+    meta: dict = {"license": LICENSE, "pipeline_tag": PIPELINE_TAG,
+                  "tags": ["lerobot", "lerobot-grasp", "robotics", "simulation", "mujoco", "franka",
+                           *([env_type] if env_type else []), *tags]}
+    if kind == "policy":
+        meta["library_name"] = "lerobot"
+        if datasets:
+            meta["datasets"] = list(datasets)
+    else:
+        meta["task_categories"] = ["robotics"]
+    meta["tags"] = list(dict.fromkeys(meta["tags"]))
+    return meta
+
+
+def front_matter(meta: dict) -> str:
+    """``---`` YAML ``---`` of a model card."""
+    from huggingface_hub import ModelCardData
+
+    return f"---\n{ModelCardData(**meta).to_yaml()}\n---"
+
+
+def policy_sections(features: dict[str, dict], env_type: str | None, training_data: str) -> dict[str, list[str]]:
+    """The sections every policy card has: statement, training data, sensors, limitations."""
+    return {
+        "statement": [simulated_statement("policy")],
+        "training_data": ["## Training data", "", training_data],
+        "sensors": sensors(features, env_type),
+        "limitations": limitations("policy", env_type),
+    }
+
+
+RL_NO_DATASET = ("Trained in simulation by reinforcement learning (PPO, `lerobot-grasp-train`): **no dataset**; "
+                 "the policy learned from its own rollouts in the simulator.")
