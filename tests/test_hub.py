@@ -162,3 +162,132 @@ def test_record_push_to_hub_then_replay_by_repo_id(tmp_path):
     assert LeRobotDataset("tester/recorded", root=tmp_path / "pulled").num_episodes == 2
     res = replay_episode("tester/recorded", None, 1, output=tmp_path / "ep1.rrd")  # no root: from the Hub
     assert res["frames"] == 125 and (tmp_path / "ep1.rrd").stat().st_size > 10_000
+
+
+# ------------------------------------------------------------------ card metadata and sections
+TMP_MARKERS = ("/tmp/", "pytest-of", ".sample_datasets.")
+
+
+def _card_yaml(card: str) -> dict:
+    import yaml
+
+    assert card.startswith("---\n")
+    return yaml.safe_load(card.split("---\n", 2)[1])
+
+
+def _check_common(card: str, kind: str) -> dict:
+    from lerobot_grasp.datasets import cards
+
+    meta = _card_yaml(card)
+    assert meta["pipeline_tag"] == "robotics" and meta["license"] == "apache-2.0"
+    assert cards.PROJECT_URL in card
+    assert "privileged" in card and cards.simulated_statement(kind) in card
+    for marker in TMP_MARKERS:
+        assert marker not in card, marker
+    heading = "##" if kind == "policy" else "###"
+    for section in ("Sensors", "Limitations"):
+        assert f"\n{heading} {section}\n" in card, section
+    return meta
+
+
+def test_model_card_yaml_sections_and_a_command_without_temporary_paths(tmp_path):
+    from huggingface_hub import ModelCard
+
+    from lerobot_grasp.datasets.hub import policy_card
+
+    pol = tmp_path / "pol"
+    shutil.copytree(PPO, pol)
+    (pol / "README.md").unlink()
+    card = policy_card(pol, "tester/ppo", command=f"lerobot-grasp-train --output_dir={tmp_path / 'run'} "
+                                                   "--config_path=configs/grasp_cube_ppo.yaml")
+    meta = _check_common(card, "policy")
+    assert ModelCard(card).data.pipeline_tag == "robotics" and meta["library_name"] == "lerobot"
+    assert "datasets" not in meta and "**no dataset**" in card and "reinforcement learning" in card
+    assert "--output_dir=<tmp>/run --config_path=configs/grasp_cube_ppo.yaml" in card
+    assert "`observation.environment_state` (10)" in card and "Cameras: none" in card
+
+
+def test_model_card_names_the_dataset_it_was_trained_on(tmp_path):
+    pol = tmp_path / "act"
+    shutil.copytree(PPO, pol)
+    (pol / "README.md").unlink()
+    cfg = json.loads((pol / "config.json").read_text())
+    cfg["input_features"]["observation.images.front"] = {"type": "VISUAL", "shape": [3, 96, 96]}
+    (pol / "config.json").write_text(json.dumps(cfg))
+    (pol / "train_config.json").write_text(json.dumps({  # the keys lerobot-train's train_config.json has
+        "dataset": {"repo_id": "lerobot-grasp/grasp_cube_expert_cams", "root": str(tmp_path / "ds")},
+        "env": {"type": "grasp_cube", "action_mode": "joint_pos", "obs_type": "pixels_state"},
+        "policy": {"type": "act", "pretrained_path": None}}))
+    from lerobot_grasp.datasets.hub import policy_card
+
+    card = policy_card(pol, "tester/act")
+    meta = _check_common(card, "policy")
+    assert meta["datasets"] == ["lerobot-grasp/grasp_cube_expert_cams"] and "imitation-learning" in meta["tags"]
+    assert "Trained by imitation on the dataset `lerobot-grasp/grasp_cube_expert_cams`" in card
+    assert "`observation.images.front` (96x96 RGB): rendered fixed camera" in card
+
+
+def test_dataset_card_of_a_cli_recording_in_a_temporary_folder(tmp_path):
+    from huggingface_hub import DatasetCard
+
+    root = tmp_path / "rec"
+    proc = run("lerobot-grasp-record", "--env.type=grasp_cube", "--policy.type=grasp_expert", "--num_episodes=1",
+               "--num_envs=1", "--env.episode_length=10", "--dataset.repo_id=tester/card", f"--dataset.root={root}",
+               "--progress_bar=false")
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    card = (root / "README.md").read_text()
+    meta = _check_common(card, "dataset")
+    assert DatasetCard(card).data.task_categories == ["robotics"] and "datasets" not in meta
+    assert str(tmp_path) not in card and "--dataset.root=<tmp>/rec" in card
+    assert "lerobot-grasp-record" in card and "success rate" in card
+    side = json.loads((root / "meta" / "lerobot_grasp.json").read_text())
+    assert str(tmp_path) not in side["provenance"]["command"]  # nor in the pushed sidecar
+
+
+def test_shipped_cards_are_what_the_card_code_writes(tmp_path):
+    from lerobot_grasp.datasets import cards
+    from lerobot_grasp.datasets.recorder import rewrite_dataset_card
+
+    for d in sorted((REPO / "policies").iterdir()):
+        card = (d / "README.md").read_text()
+        meta = _check_common(card, "policy")
+        assert meta["library_name"] == "lerobot" and "datasets" not in meta  # PPO in simulation: no dataset
+        cfg = json.loads((d / "config.json").read_text())
+        env_type = json.loads((d / "train_config.json").read_text())["env"]["type"]
+        for section in ("sensors", "limitations"):
+            text = "\n".join(cards.policy_sections(cfg["input_features"], env_type, "")[section])
+            assert text in card, (d.name, section)
+        assert cards.RL_NO_DATASET in card
+    for d in sorted((REPO / "datasets").iterdir()):
+        card = (d / "README.md").read_text()
+        _check_common(card, "dataset")
+        copy = tmp_path / d.name
+        shutil.copytree(d, copy)
+        assert rewrite_dataset_card(copy).read_text() == card, f"{d.name}: card is stale; rewrite_dataset_card it"
+
+
+def test_no_placeholder_project_links_in_the_repo():
+    import re
+
+    files = subprocess.run(["git", "ls-files"], capture_output=True, text=True, cwd=REPO, check=True).stdout.split()
+    bad = []
+    for name in files:
+        p = REPO / name
+        if p.suffix in (".md", ".py", ".toml", ".yaml", ".json", ".sh", ".txt") and p.is_file():
+            for i, line in enumerate(p.read_text(errors="replace").splitlines(), 1):
+                if re.search(r"https://github\.com/?(?=[)\s\"'`>]|$)", line):
+                    bad.append(f"{name}:{i}")
+    assert not bad, bad
+    assert (REPO / "LICENSE").read_text().lstrip().startswith("Apache License\n                           Version 2.0")
+
+
+def test_public_command_replaces_temporary_and_machine_paths(tmp_path):
+    from lerobot_grasp.datasets.cards import public_command
+
+    cmd = (f"lerobot-grasp-record --dataset.root={tmp_path / 'ds'} --policy.path={REPO / 'policies' / 'grasp_cube_ppo'} "
+           "--dataset.repo_id=me/demos --levels=[0,1] --output_dir=outputs/.sample_datasets.AbCd/demos "
+           "--env.type=grasp_cube")
+    out = public_command(cmd, cwd=str(REPO))
+    assert out == ("lerobot-grasp-record --dataset.root=<tmp>/ds --policy.path=policies/grasp_cube_ppo "
+                   "--dataset.repo_id=me/demos --levels=[0,1] --output_dir=<tmp>/demos --env.type=grasp_cube")
+    assert public_command(out, cwd=str(REPO)) == out
