@@ -11,6 +11,9 @@ from pathlib import Path
 import draccus
 import pytest
 
+# LeRobot (torch, torchvision -> triton) is imported at collection, before any test renders: importing
+# triton after MuJoCo's EGL rendering in the same process segfaults (torch 2.15, mujoco 4).
+import lerobot_grasp.plugin  # noqa: F401
 from cli_helpers import REPO, attr, config_class, parse_config, run
 
 PPO = REPO / "policies" / "grasp_cube_ppo"

@@ -26,7 +26,9 @@ from unittest import mock
 
 import pytest
 
-import lerobot_grasp.plugin  # noqa: F401  (env, policy and robot types for LeRobot's parsers)
+# Env, policy and robot types for LeRobot's parsers; imported at collection, before any test renders
+# (importing triton after MuJoCo's EGL rendering in one process segfaults).
+import lerobot_grasp.plugin  # noqa: F401
 from cli_helpers import BIN, REPO, parse_config
 
 DOC_FILES = [REPO / "README.md", *sorted((REPO / "docs").glob("*.md"))]
