@@ -205,6 +205,8 @@ def test_model_card_yaml_sections_and_a_command_without_temporary_paths(tmp_path
     assert "datasets" not in meta and "**no dataset**" in card and "reinforcement learning" in card
     assert "--output_dir=<tmp>/run --config_path=configs/grasp_cube_ppo.yaml" in card
     assert "`observation.environment_state` (10)" in card and "Cameras: none" in card
+    # the env version it was trained with (policies/grasp_cube_ppo/train_summary.json), and the card's
+    assert "versions: lerobot_grasp 0.1.0, mujoco 4.0.1 at training; card written with lerobot_grasp" in card
 
 
 def test_model_card_names_the_dataset_it_was_trained_on(tmp_path):
@@ -291,3 +293,21 @@ def test_public_command_replaces_temporary_and_machine_paths(tmp_path):
     assert out == ("lerobot-grasp-record --dataset.root=<tmp>/ds --policy.path=policies/grasp_cube_ppo "
                    "--dataset.repo_id=me/demos --levels=[0,1] --output_dir=<tmp>/demos --env.type=grasp_cube")
     assert public_command(out, cwd=str(REPO)) == out
+
+
+def test_train_push_card_names_its_versions_and_no_temporary_paths(tmp_path):
+    import lerobot_grasp
+
+    out = tmp_path / "run"
+    proc = run("lerobot-grasp-train", "--num_envs=8", "--policy.num_steps_per_env=4", "--policy.num_mini_batches=1",
+               "--policy.actor_hidden_dims=[16]", "--policy.critic_hidden_dims=[16]", "--eval_freq=0",
+               "--progress_bar=false", "--env.curriculum_level=1", "--max_iterations=1", f"--output_dir={out}",
+               "--policy.push_to_hub=true", "--policy.repo_id=tester/fresh_ppo")
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    card = HUB.hub.repos[("model", "tester/fresh_ppo")].commits[-1][1]["README.md"].decode()
+    meta = _check_common(card, "policy")
+    assert "datasets" not in meta and "**no dataset**" in card
+    assert f"versions: lerobot_grasp {lerobot_grasp.__version__}, lerobot " in card
+    assert "--output_dir=<tmp>/run" in card and str(tmp_path) not in card
+    env = json.loads((out / "checkpoints" / "last" / "pretrained_model" / "train_config.json").read_text())["env"]
+    assert (env["type"], env["curriculum_level"]) == ("grasp_cube", 1)  # --env.* without --env.type

@@ -202,8 +202,8 @@ def policy_card(path: Path, repo_id: str, command: str | None = None) -> str:
     if pretrained:
         data.append(f"It started from the pretrained policy `{cards.public_path(str(pretrained))}`.")
     sections = cards.policy_sections(cfg.get("input_features", {}), env_type, " ".join(data))
-    version_line = (", ".join(f"{k} {v}" for k, v in versions.items()) + " (at training)" if versions else
-                    f"not recorded at training (card written with lerobot_grasp {lerobot_grasp.__version__})")
+    version_line = ((", ".join(f"{k} {v}" for k, v in versions.items()) + " at training" if versions else
+                     "not recorded at training") + f"; card written with lerobot_grasp {lerobot_grasp.__version__}")
     lines = [
         f"# {repo_id}",
         "",
