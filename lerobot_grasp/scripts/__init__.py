@@ -137,15 +137,12 @@ def _chain(exc: BaseException):
 def user_error(exc: BaseException, errors: tuple[type[BaseException], ...] = ()) -> str | None:
     """The one-line message of a user error (bad flag, file, Hub, weights), None for a bug."""
     import draccus
+    from safetensors import SafetensorError
 
     from lerobot_grasp.datasets.hub import HubError
 
-    try:
-        from safetensors import SafetensorError
-    except ImportError:  # pragma: no cover
-        SafetensorError = ()  # noqa: N806
     for e in _chain(exc):
-        if SafetensorError and isinstance(e, SafetensorError):
+        if isinstance(e, SafetensorError):
             path = safetensors_file(e) or "the weights file"
             return (f"{path}: not a valid safetensors file (truncated or corrupt: {e}); "
                     "re-download or re-export it")
