@@ -39,9 +39,13 @@ LEROBOT_CLIS = {  # LeRobot's own tools: module, config class
     "lerobot-eval": ("lerobot.scripts.lerobot_eval", "lerobot.configs.eval:EvalPipelineConfig"),
     "lerobot-train": ("lerobot.scripts.lerobot_train", "lerobot.configs.train:TrainPipelineConfig"),
     "lerobot-record": ("lerobot.scripts.lerobot_record", "lerobot.scripts.lerobot_record:RecordConfig"),
+    "lerobot-rollout": ("lerobot.scripts.lerobot_rollout", "lerobot.rollout.configs:RolloutConfig"),
+    "lerobot-teleoperate": ("lerobot.scripts.lerobot_teleoperate", "lerobot.scripts.lerobot_teleoperate:TeleoperateConfig"),
+    "lerobot-env-server": ("lerobot.scripts.lerobot_env_server", "lerobot.scripts.lerobot_env_server:EnvServerLaunchConfig"),
 }
 OUR_MODULES = {f"lerobot-grasp-{m.replace('_', '-')}": m for m in
-               ("train", "eval", "record", "replay", "push", "export", "deploy", "convert", "sim_bridge")}
+               ("train", "eval", "record", "replay", "push", "export", "deploy", "convert", "sim_bridge",
+                "env_server_config")}
 
 #: Small sizes for the runs: flag -> value, replacing the command's own.
 SMALL = {
@@ -186,16 +190,57 @@ def concrete(args: list[str]) -> list[str]:
     return [a for a in args if a != "..." and not is_placeholder(a)]
 
 
-def missing_inputs(args: list[str]) -> bool:
+#: Tools that read ``--dataset.root`` (the others write it).
+READS_DATASET_ROOT = {"lerobot-grasp-replay", "lerobot-train"}
+
+
+def missing_inputs(args: list[str], prog: str = "") -> bool:
     """A path flag naming an output of an earlier doc step (``outputs/...``) or a user file."""
     for a in args:
         if a.startswith("--") and "=" in a:
             flag, value = a[2:].split("=", 1)
-            if flag.endswith(("path", "input")) and not value.startswith("me/") and not (REPO / value).exists():
+            reads = flag.endswith(("path", "input")) or (flag == "dataset.root" and prog in READS_DATASET_ROOT)
+            if reads and not value.startswith("me/") and not (REPO / value).exists():
                 return True
             if flag == "source" and ":" in value and not (REPO / value.split(":", 1)[1]).exists():
                 return True
     return False
+
+
+#: Flags that need a running ``lerobot-env-server`` (its client connects while parsing): parsed without
+#: them, not run (tests/test_env_server.py runs a server).
+NEEDS_SERVER = ("env.server.endpoint", "robot.env.server.endpoint")
+
+
+def stand_in(arg: str, server_yaml: Path, prog: str) -> str | None:
+    """An output of an earlier doc step (``outputs/...``), replaced for parsing by what it would be:
+    a grasp_ppo policy dir (LeRobot's tools load ``--policy.path`` while parsing; ours parse without it),
+    or a server YAML that ``lerobot-grasp-env-server-config`` wrote.  None: drop the flag (it needs a
+    running server)."""
+    if not arg.startswith("--") or "=" not in arg:
+        return arg
+    flag, value = arg[2:].split("=", 1)
+    if flag in NEEDS_SERVER:
+        return None
+    if value.startswith("outputs/") and not (REPO / value).exists():
+        if flag == "config_path" and value.endswith(".yaml"):
+            return f"--{flag}={server_yaml}"
+        if flag == "policy.path" and prog in LEROBOT_CLIS:
+            return f"--{flag}={REPO / 'policies' / 'grasp_cube_ppo'}"
+    return arg
+
+
+@pytest.fixture(scope="module")
+def server_yaml(tmp_path_factory):
+    """What ``lerobot-grasp-env-server-config`` writes (the docs serve it with ``lerobot-env-server``)."""
+    from lerobot_grasp.scripts import env_server_config
+
+    out = tmp_path_factory.mktemp("server") / "server.yaml"
+    with mock.patch.object(sys, "argv", ["lerobot-grasp-env-server-config", "--env.type=grasp_cube",
+                                         f"--output={out}"]):
+        env_server_config.main()
+    assert out.is_file()
+    return out
 
 
 def parse_lerobot(program: str, args: list[str], validate: bool):
@@ -228,7 +273,7 @@ def hub_repos():
         push_dataset(repo_id, path) if kind == "dataset" else push_policy(path, repo_id)
 
 
-def check_parses(cmd: Command) -> None:
+def check_parses(cmd: Command, server_yaml: Path) -> None:
     prog, args = cmd.program, cmd.argv[1:]
     if prog == "torchrun":
         inner = next(i for i, a in enumerate(args) if "lerobot-grasp-train" in a)
@@ -254,8 +299,8 @@ def check_parses(cmd: Command) -> None:
             assert a.split("=")[0] in out.stdout, f"{a} is not a flag of {args[0]}"
         return
     for variant in expand(args):
-        validate = not cmd.elided and not missing_inputs(variant)
-        argv = concrete(variant)
+        validate = not cmd.elided and not missing_inputs(variant, prog)
+        argv = [s for s in (stand_in(a, server_yaml, prog) for a in concrete(variant)) if s is not None]
         if prog in LEROBOT_CLIS:
             parse_lerobot(prog, argv, validate)
         else:
@@ -263,9 +308,9 @@ def check_parses(cmd: Command) -> None:
 
 
 @pytest.mark.parametrize("cmd", COMMANDS, ids=[c.where for c in COMMANDS])
-def test_command_parses(cmd, hub_repos, monkeypatch):
+def test_command_parses(cmd, hub_repos, server_yaml, monkeypatch):
     monkeypatch.chdir(REPO)
-    check_parses(cmd)
+    check_parses(cmd, server_yaml)
 
 
 # ------------------------------------------------------------------ short runs
@@ -299,8 +344,10 @@ def runnable(cmd: Command) -> bool:
         return False
     if "--resume=true" in cmd.argv:  # continues an earlier run
         return False
+    if any(a.startswith(tuple(f"--{f}=" for f in NEEDS_SERVER)) for a in cmd.argv):
+        return False
     args = cmd.argv[1:]
-    if any(a.startswith("[") for a in args) or missing_inputs(args):
+    if any(a.startswith("[") for a in args) or missing_inputs(args, cmd.program):
         return False
     return "--policy.device=cuda" not in args  # GPU commands are parsed only
 

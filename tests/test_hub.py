@@ -250,16 +250,18 @@ def test_shipped_cards_are_what_the_card_code_writes(tmp_path):
     from lerobot_grasp.datasets import cards
     from lerobot_grasp.datasets.recorder import rewrite_dataset_card
 
+    experts = {"grasp_expert": "grasp_cube", "stack_expert": "stack_blocks"}
     for d in sorted((REPO / "policies").iterdir()):
         card = (d / "README.md").read_text()
-        meta = _check_common(card, "policy")
-        assert meta["library_name"] == "lerobot" and "datasets" not in meta  # PPO in simulation: no dataset
         cfg = json.loads((d / "config.json").read_text())
-        env_type = json.loads((d / "train_config.json").read_text())["env"]["type"]
+        kind = "expert" if cfg["type"] in experts else "policy"
+        meta = _check_common(card, kind)
+        assert meta["library_name"] == "lerobot" and "datasets" not in meta  # PPO in simulation, experts: no dataset
+        env_type = experts.get(cfg["type"]) or json.loads((d / "train_config.json").read_text())["env"]["type"]
         for section in ("sensors", "limitations"):
-            text = "\n".join(cards.policy_sections(cfg["input_features"], env_type, "")[section])
+            text = "\n".join(cards.policy_sections(cfg["input_features"], env_type, "", kind)[section])
             assert text in card, (d.name, section)
-        assert cards.RL_NO_DATASET in card
+        assert (cards.EXPERT_NO_DATASET if kind == "expert" else cards.RL_NO_DATASET) in card
     for d in sorted((REPO / "datasets").iterdir()):
         card = (d / "README.md").read_text()
         _check_common(card, "dataset")

@@ -25,9 +25,9 @@ CAMERAS = {"front": "fixed camera in front of the table", "wrist": "camera on th
 
 
 def simulated_statement(kind: str) -> str:
-    """The one paragraph every card carries (``kind``: ``dataset`` or ``policy``)."""
-    what = ("Every frame of this dataset was generated" if kind == "dataset" else
-            "This policy was trained and evaluated")
+    """The one paragraph every card carries (``kind``: ``dataset``, ``policy`` or ``expert``)."""
+    what = {"dataset": "Every frame of this dataset was generated",
+            "expert": "This scripted policy was designed and evaluated"}.get(kind, "This policy was trained and evaluated")
     return (f"**Simulated, with privileged state.** {what} in MuJoCo simulation "
             "(a Franka Panda model), not on a real robot.  `observation.environment_state` is the exact "
             "object pose read from the simulator (privileged state): a real robot does not have it and "
@@ -141,15 +141,19 @@ def front_matter(meta: dict) -> str:
     return f"---\n{ModelCardData(**meta).to_yaml()}\n---"
 
 
-def policy_sections(features: dict[str, dict], env_type: str | None, training_data: str) -> dict[str, list[str]]:
-    """The sections every policy card has: statement, training data, sensors, limitations."""
+def policy_sections(features: dict[str, dict], env_type: str | None, training_data: str,
+                    kind: str = "policy") -> dict[str, list[str]]:
+    """The sections every policy card has: statement, training data, sensors, limitations (``kind``: ``expert``
+    for a scripted one)."""
     return {
-        "statement": [simulated_statement("policy")],
+        "statement": [simulated_statement(kind)],
         "training_data": ["## Training data", "", training_data],
         "sensors": sensors(features, env_type),
         "limitations": limitations("policy", env_type),
     }
 
 
+EXPERT_NO_DATASET = ("No training and **no dataset**: a scripted controller (inverse kinematics and phase logic "
+                     "on the simulator's exact object pose); the weights file holds one placeholder parameter.")
 RL_NO_DATASET = ("Trained in simulation by reinforcement learning (PPO, `lerobot-grasp-train`): **no dataset**; "
                  "the policy learned from its own rollouts in the simulator.")

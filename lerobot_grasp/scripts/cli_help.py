@@ -280,6 +280,21 @@ _tool(Tool(
 ))
 
 
+_tool(Tool(
+    "lerobot-grasp-env-server-config", "The lerobot-env-server YAML that serves a lerobot_grasp env.",
+    "lerobot_grasp.scripts.env_server_config:EnvServerYamlConfig",
+    ("lerobot-grasp-env-server-config --env.type=grasp_cube --output=outputs/grasp_cube_server.yaml",
+     "lerobot-env-server --config_path=outputs/grasp_cube_server.yaml"),
+    (("run", (
+        Opt("output", "outputs/env_server.yaml", "where to write the YAML"),
+        Opt("listen", ["tcp/127.0.0.1:7448"], "Zenoh endpoint(s) the server listens on"),
+        Opt("deployment", None, "name clients find the server under (None: the env type)"),
+        Opt("max_envs", 32, "most envs one session may run (a client's --eval.batch_size)"),
+    )),),
+    env=True,
+))
+
+
 def selected_env_type(args: Sequence[str]) -> str:
     t = arg_value(args, "env.type") or policy_env_type(args) or "grasp_cube"
     return t if t in ENV_TYPES else "grasp_cube"

@@ -21,7 +21,7 @@ from pathlib import Path
 from lerobot.configs import parser
 from lerobot.envs.configs import EnvConfig
 
-from lerobot_grasp.scripts import run_cli
+from lerobot_grasp.scripts import default_env, run_cli
 
 
 def _grasp_cube():
@@ -81,7 +81,7 @@ def main() -> None:
     logging.basicConfig(level=logging.WARNING)
     import lerobot_grasp.plugin  # noqa: F401  (env types)
 
-    run_cli("lerobot-grasp-env-server-config", env_server_config_cli)
+    run_cli("lerobot-grasp-env-server-config", env_server_config_cli, default_env=default_env)
 
 
 if __name__ == "__main__":
