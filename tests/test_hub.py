@@ -184,7 +184,7 @@ def _check_common(card: str, kind: str) -> dict:
     assert "privileged" in card and cards.simulated_statement(kind) in card
     for marker in TMP_MARKERS:
         assert marker not in card, marker
-    heading = "##" if kind == "policy" else "###"
+    heading = "###" if kind == "dataset" else "##"
     for section in ("Sensors", "Limitations"):
         assert f"\n{heading} {section}\n" in card, section
     return meta
