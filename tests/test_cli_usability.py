@@ -222,3 +222,17 @@ def test_record_with_cameras_says_the_decoder_in_one_line(tmp_path):
 
     ds = LeRobotDataset("test/decoder", root=root, video_backend=video_backend())
     assert ds.num_frames == 20 and tuple(ds[5]["observation.images.front"].shape) == (3, 64, 64)
+
+
+def test_a_missing_optional_dependency_names_its_extra(tmp_path):
+    """Without the [deploy] extra, a deploy tool says which extra to install (one line, no traceback)."""
+    blocker = tmp_path / "no_mcap"
+    blocker.mkdir()
+    (blocker / "mcap.py").write_text("raise ModuleNotFoundError(\"No module named 'mcap'\", name='mcap')\n")
+    env = dict(os.environ, PYTHONPATH=str(blocker), MUJOCO_GL="egl")
+    (tmp_path / "x.mcap").write_bytes(b"\x89MCAP0\r\n")
+    proc = subprocess.run(
+        [str(Path(sys.executable).parent / "lerobot-grasp-convert"), f"--input={tmp_path / 'x.mcap'}",
+         f"--root={tmp_path / 'out'}"], capture_output=True, text=True, timeout=300, env=env)
+    assert proc.returncode != 0
+    assert "pip install 'lerobot_env_grasp[deploy]'" in proc.stderr and "Traceback" not in proc.stderr

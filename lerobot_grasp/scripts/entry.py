@@ -18,7 +18,24 @@ def _run(name: str, module: str) -> None:
         from lerobot_grasp.scripts.cli_help import print_help_if_asked
 
         print_help_if_asked(name, args)
-    importlib.import_module(f"lerobot_grasp.scripts.{module}").main()
+    try:
+        importlib.import_module(f"lerobot_grasp.scripts.{module}").main()
+    except ModuleNotFoundError as exc:
+        extra = _EXTRAS.get((exc.name or "").split(".")[0])
+        if extra is None:
+            raise
+        raise SystemExit(
+            f"{name}: error: {exc.name} is not installed; it comes with the {extra!r} extra: "
+            f"pip install 'lerobot_env_grasp[{extra}]'"
+        ) from None
+
+
+#: Optional dependencies -> the extra of pyproject.toml that installs them.
+_EXTRAS = {
+    "mcap": "deploy", "mcap_ros2": "deploy", "rosbags": "deploy", "cyclonedds": "deploy",
+    "onnx": "deploy", "onnxruntime": "deploy", "onnxscript": "deploy", "zenoh": "remote",
+    "pynput": "teleop", "pygame": "teleop", "hid": "teleop", "diffusers": "diffusion",
+}
 
 
 def train() -> None:
