@@ -82,10 +82,19 @@ def test_push_failing_midway_is_reported_and_a_retry_completes(tmp_path):
     from lerobot_grasp.datasets.hub import HubError, push_dataset
 
     src = tmp_path / "src"
-    shutil.copytree(CAMS, src)  # not pushed by another test: its LFS objects are new to the server
+    shutil.copytree(CAMS, src)
+    import hashlib
+
+    with HUB.hub.lock:  # other tests may have pushed these files: make their LFS objects new to the server
+        for f in src.rglob("*"):
+            if f.is_file():
+                HUB.hub.lfs.pop(hashlib.sha256(f.read_bytes()).hexdigest(), None)
     HUB.hub.fail["lfs_put"] = 2  # the storage backend fails after the upload has started
-    with pytest.raises(HubError) as err:
-        push_dataset("tester/flaky", src)
+    try:
+        with pytest.raises(HubError) as err:
+            push_dataset("tester/flaky", src)
+    finally:
+        HUB.hub.fail.clear()  # never leak the injected failure into another test
     msg = str(err.value)
     assert "pushing dataset tester/flaky failed" in msg and "HTTP 507" in msg and "rerun the push" in msg
     HUB.hub.fail.clear()

@@ -86,7 +86,7 @@ def test_rollout_runs_shipped_grasp_ppo_on_the_sim_robot(tmp_path):
     states, actions = expected_names("grasp_cube", "ee_delta_pos_yaw")  # the policy's mode, taken by the env
     assert info["features"]["observation.state"]["names"] == states
     assert info["features"]["action"]["names"] == actions
-    assert info["fps"] == 25 and info["robot_type"] == "panda"
+    assert info["fps"] == 25 and info["robot_type"] == "franka_panda"
     assert len(eps) == 1 and len(eps[0]["action"]) == 125  # the env's 5 s episode, one frame per step
     cube_z = column(info, eps[0], "cube.z")
     assert cube_z[0] < 0.03 and cube_z[-1] > 0.1 + 0.025, cube_z[-5:]  # resting, then lifted (success height)
