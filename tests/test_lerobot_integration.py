@@ -194,3 +194,14 @@ def test_env_takes_action_mode_and_cameras_from_a_policy_config(tmp_path, monkey
     import torch
     out = pre({"observation.state": torch.arange(36.0)[None]})
     assert out["observation.state"].shape == (1, 26) and out["observation.environment_state"][0, 0] == 26.0
+
+
+def test_cameras_may_be_added_to_a_state_policy(monkeypatch):
+    """Recording a state policy's rollouts with cameras (the main job's step 4) is not a contradiction."""
+    from lerobot_grasp.envs.configs import EnvConfigError, GraspCubeEnv
+
+    monkeypatch.setattr(sys, "argv", ["lerobot-grasp-record", "--policy.path=policies/grasp_cube_ppo"])
+    cfg = GraspCubeEnv(obs_type="pixels_state", image_size=64)
+    assert (cfg.obs_type, cfg.image_size, cfg.action_mode) == ("pixels_state", 64, "ee_delta_pos_yaw")
+    with pytest.raises(EnvConfigError, match="drop --env.action_mode"):
+        GraspCubeEnv(action_mode="joint_pos")

@@ -172,11 +172,14 @@ def resolve_from_policy(env_cfg) -> None:
         declared, source = _declared_by_dataset(env_cfg.type)
     declared = {k: v for k, v in declared.items() if v is not None}
     policy_layout = declared.pop("policy_state_layout", None)
+    if declared.get("obs_type") == "state":  # the cameras' size means nothing to a state policy
+        declared.pop("image_size", None)
     for name, value in declared.items():
         given = getattr(env_cfg, name)
         if given is None:
             setattr(env_cfg, name, value)
-        elif given != value:
+        elif given != value and not (name == "obs_type" and value == "state"):
+            # (cameras on top of a state policy's inputs are fine: e.g. recording its rollouts as video)
             raise ValueError(
                 f"--env.{name}={given}, but the policy ({source}) was trained with {name}={value}: "
                 f"drop --env.{name} or pass --env.{name}={value}"
