@@ -115,12 +115,12 @@ def make_env(n_envs: int = 1, use_async_envs: bool = False, gym_id: str = "lerob
 
 def sim_settings(task: str, gym_id: str = "lerobot_grasp/GraspCube-v0", **kwargs: Any) -> dict[str, Any]:
     """The suite's settings from its options (the env configs pass the same ones themselves)."""
-    from lerobot_grasp.envs.tasks import grasp_cube
+    from lerobot_grasp.envs.registration import TASKS
 
-    defaults = grasp_cube.GraspCubeConfig()
+    _task_of(gym_id)  # a clear error for an unknown task
     return settings(
         gym_id,
-        kwargs.get("control_freq", defaults.control_freq),
+        kwargs.get("control_freq", TASKS[gym_id][1]().control_freq),  # this task's default rate
         kwargs.get("action_mode", "joint_pos"),
         kwargs.get("obs_type", "state"),
         tuple(kwargs.get("image_size", (128, 128))),
