@@ -244,10 +244,10 @@ class RobotKinematics:
     def reset_controller(self, q: np.ndarray, fingers: np.ndarray) -> None:
         """Start a control episode from the measured state (targets = where the robot is)."""
         c = self.controller
-        c.arm_target[0] = q
-        c.gripper_target[0] = float(np.mean(fingers))
+        ids = np.array([0])
+        c.hold(ids, q[None], np.array([float(np.mean(fingers))]))
         c.yaw_target[0] = self.hand_yaw()
-        c.last_action[0] = c._rest_action(q[None], np.array([np.mean(fingers)]))[0]
+        c.last_action[0] = c.rest_action(q[None], np.array([np.mean(fingers)]))[0]
 
     def hand_yaw(self) -> float:
         """Hand yaw about the base z axis relative to the home orientation (``ee_delta_pos_yaw``)."""

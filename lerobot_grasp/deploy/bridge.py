@@ -122,8 +122,8 @@ class SimBridge:
         self.writers[EPISODE_TOPIC].write(String(data=json.dumps(payload)))
 
     def _apply_commands(self) -> int:
-        ctl, sim = self.env.controller, self.env.sim
-        n = 0
+        ctl = self.env.controller
+        n, arm, grip = 0, None, None
         for msg in self.arm_reader.take(N=64):
             try:
                 q = parse_positions(msg, self.cfg.robot.joint_names) * self.cfg.angle_scale
@@ -132,7 +132,7 @@ class SimBridge:
                 log.warning("bridge: ignoring arm command: %s", exc)
                 continue
             if np.all(np.isfinite(q)):
-                sim.ctrl[0, :7] = q
+                arm = q
                 n += 1
         for msg in self.grip_reader.take(N=64):
             try:
@@ -141,7 +141,12 @@ class SimBridge:
                 self.bad_commands += 1
                 continue
             if np.all(np.isfinite(f)):
-                sim.ctrl[0, 7] = float(np.mean(f))
+                grip = float(np.mean(f))
+        if arm is not None or grip is not None:
+            # The simulated arm's joint position interface: the setpoint follows the newest command
+            # under the Panda's velocity/acceleration limits (as the real arm's would, or abort).
+            ctl.track(ctl.arm_target[:1] if arm is None else arm[None],
+                      ctl.gripper_target[:1] if grip is None else np.array([grip]), self.period)
         return n
 
     def run_episode(self, seed: int, settle_s: float = 0.3) -> EpisodeResult:

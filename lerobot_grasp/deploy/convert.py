@@ -174,7 +174,7 @@ def convert(recording: str | Path, cfg: AdapterConfig, repo_id: str, root: str |
             if obs is None:  # other topics not there yet
                 continue
             if state["fresh"]:  # an episode starts at rest: previous action = hold where it is
-                ctl.last_action[0] = ctl._rest_action(obs.q[None], np.array([np.mean(obs.fingers)]))[0]
+                ctl.last_action[0] = ctl.rest_action(obs.q[None], np.array([np.mean(obs.fingers)]))[0]
                 obs = adapter.observation(trig)
                 state["fresh"] = False
             state["pending"] = obs

@@ -61,6 +61,8 @@ class BatchedSim:
         self.qpos = b.bind("qpos")
         self.qvel = b.bind("qvel")
         self.ctrl = b.bind("ctrl")
+        #: Actuator activations: the arm servos' integrated setpoints (``intvelocity``).
+        self.act = b.bind("act")
         self.qacc_warmstart = b.bind("qacc_warmstart")
         self.time = b.bind("time")
         # ... and of derived fields (read-only, refreshed after every call).
@@ -154,7 +156,7 @@ class BatchedSim:
         self._render_scratch.clear()
         with self._lock:
             # Drop the live views before the batch that owns their memory.
-            for name in ("qpos", "qvel", "ctrl", "qacc_warmstart", "time", "site_xpos", "site_xmat", "sensordata"):
+            for name in ("qpos", "qvel", "ctrl", "act", "qacc_warmstart", "time", "site_xpos", "site_xmat", "sensordata"):
                 setattr(self, name, None)
             self._batch = None
 

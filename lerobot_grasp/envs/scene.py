@@ -12,9 +12,12 @@ The robot is written by us from published parameters, not copied from a mesh mod
   optimization", IEEE RA-L 4(4), 2019.
 * Hand: Franka Hand datasheet (0.73 kg, flange-to-TCP 0.1034 m, stroke 0-0.04 m per finger,
   70 N continuous / 140 N peak grasp force).
-* Actuators: joint position servos (PD) with gains in the range used by Franka's own
-  joint-impedance examples scaled for a 500 Hz physics loop; forces clamped to the published
-  torque limits.  Reflected rotor inertia is modelled as joint armature (0.1 kg m^2).
+* Actuators: joint servos (PD, overdamped) with gains in the range used by Franka's own
+  joint-impedance examples; forces clamped to the published torque limits.  Each servo tracks an
+  *integrated* setpoint (MuJoCo ``intvelocity``: the control is the setpoint's velocity, the
+  setpoint is actuator activation integrated at every physics step), so the setpoint moves as a
+  continuous ramp inside a control step instead of jumping once per control step: a jump makes the
+  servo overshoot the velocity limit, a ramp does not (see :mod:`lerobot_grasp.envs.robot`).  Reflected rotor inertia is modelled as joint armature (0.1 kg m^2).
 * Collision geometry: capsules and boxes only (as the GPU-ready MuJoCo models do), so every
   contact is a cheap primitive pair; the finger pads are separate boxes with grasping friction
   (1.5) and stiff impedance (solimp 0.99/0.999), so a closed grasp holds a 0.2 kg cube with
@@ -56,6 +59,10 @@ JOINT_LOWER = np.array([-2.8973, -1.7628, -2.8973, -3.0718, -2.8973, -0.0175, -2
 JOINT_UPPER = np.array([2.8973, 1.7628, 2.8973, -0.0698, 2.8973, 3.7525, 2.8973])
 #: Joint velocity limits [rad/s] (Franka docs).
 JOINT_VEL_LIMIT = np.array([2.1750, 2.1750, 2.1750, 2.1750, 2.6100, 2.6100, 2.6100])
+#: Joint acceleration and jerk limits [rad/s^2, rad/s^3] (Franka docs, "limits for Panda"; the
+#: limits libfranka's rate limiter enforces on commanded joint trajectories).
+JOINT_ACC_LIMIT = np.array([15.0, 7.5, 10.0, 12.5, 15.0, 20.0, 20.0])
+JOINT_JERK_LIMIT = np.array([7500.0, 3750.0, 5000.0, 6250.0, 7500.0, 10000.0, 10000.0])
 #: Joint torque limits [N m] (Franka docs).
 JOINT_TORQUE_LIMIT = np.array([87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0])
 #: Finger stroke [m] per finger and speed limit [m/s] per finger (Franka Hand datasheet).
@@ -88,9 +95,14 @@ HAND_YAW = -math.pi / 4
 TCP_OFFSET = 0.1034
 FINGER_BASE_Z = 0.0584
 
-#: Position-servo gains (kp [N m/rad], kv [N m s/rad]) per arm joint.
-ARM_KP = np.array([4500.0, 4500.0, 3500.0, 3500.0, 2000.0, 2000.0, 2000.0])
-ARM_KV = np.array([450.0, 450.0, 350.0, 350.0, 200.0, 200.0, 200.0])
+#: Joint-servo gains (kp [N m/rad], kv [N m s/rad]) per arm joint, kv / kp = 0.1 s on every joint
+#: (overdamped: the servo lags a ramp by 0.1 s x its speed and never overshoots it).  Chosen so
+#: that tracking a setpoint within the velocity and acceleration limits does not saturate the
+#: torque limits (87 / 12 N m): a saturated servo with kv x dt large against the joint inertia
+#: chatters between +-limit every physics step (the 2019-era gains 4500 / 2000 N m/rad did, at
+#: 8x the acceleration limit on the wrist; see docs/GRASP_CUBE.md "Joint limits").
+ARM_KP = np.array([1500.0, 1500.0, 1200.0, 1200.0, 400.0, 400.0, 400.0])
+ARM_KV = ARM_KP * 0.1
 #: Gripper servo on the finger tendon (mean finger opening): kp [N/m], kv [N s/m].
 GRIPPER_KP, GRIPPER_KV = 2000.0, 100.0
 #: Finger slide joints: armature models the reflected inertia of the hand's spindle drive and
@@ -103,6 +115,10 @@ FINGER_ARMATURE, FINGER_DAMPING = 1.0, 400.0
 # never with each other; world and objects collide with everything.
 ROBOT_CONTYPE, ROBOT_CONAFFINITY = 2, 1
 WORLD_CONTYPE, WORLD_CONAFFINITY = 1, 3
+#: The floor (0.75 m under the table top) catches objects knocked off the table and nothing else
+#: (no pair with the robot or the table: 4 & 1|3 = 0 and 1 & 1 only from the objects' side).
+FLOOR_CONTYPE, FLOOR_CONAFFINITY = 4, 1
+FLOOR_Z = -0.75
 
 
 @dataclass(frozen=True)
@@ -265,8 +281,9 @@ def build_scene_xml(spec: SceneSpec) -> str:
     for j, name in enumerate(JOINT_NAMES):
         kp, kv = ARM_KP[j], ARM_KV[j]
         actuators.append(
-            f'    <position name="act_{name}" joint="{name}" kp="{kp}" kv="{kv}" '
-            f'ctrlrange="{JOINT_LOWER[j]} {JOINT_UPPER[j]}" forcerange="{-JOINT_TORQUE_LIMIT[j]} {JOINT_TORQUE_LIMIT[j]}"/>'
+            f'    <intvelocity name="act_{name}" joint="{name}" kp="{kp}" kv="{kv}" '
+            f'ctrlrange="{-JOINT_VEL_LIMIT[j]} {JOINT_VEL_LIMIT[j]}" actrange="{JOINT_LOWER[j]} {JOINT_UPPER[j]}" '
+            f'forcerange="{-JOINT_TORQUE_LIMIT[j]} {JOINT_TORQUE_LIMIT[j]}"/>'
         )
     # One servo drives both fingers through the mean-opening tendon; the equality couples them.
     actuators.append(
@@ -309,7 +326,8 @@ def build_scene_xml(spec: SceneSpec) -> str:
   <worldbody>
     <light name="key" pos="0.6 -0.6 1.6" dir="-0.2 0.4 -1" directional="true" diffuse="0.7 0.7 0.7" castshadow="false"/>
     <light name="fill" pos="-0.5 0.8 1.2" dir="0.5 -0.5 -1" directional="true" diffuse="0.3 0.3 0.3" castshadow="false"/>
-    <geom name="floor" type="plane" size="3 3 0.1" pos="0 0 -0.75" rgba="0.3 0.3 0.32 1" contype="0" conaffinity="0"/>
+    <geom name="floor" type="plane" size="3 3 0.1" pos="0 0 {FLOOR_Z}" rgba="0.3 0.3 0.32 1"
+          contype="{FLOOR_CONTYPE}" conaffinity="{FLOOR_CONAFFINITY}" condim="3"/>
     <geom name="table" type="box" size="0.7 0.75 0.02" pos="0.35 0 -0.02" material="table"
           contype="{WORLD_CONTYPE}" conaffinity="{WORLD_CONAFFINITY}" condim="3" friction="0.8 0.005 0.0001"/>
     <camera name="front" pos="1.35 0 0.55" xyaxes="0 1 0 -0.45 0 0.9" fovy="50"/>

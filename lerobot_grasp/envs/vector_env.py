@@ -195,7 +195,7 @@ class ManipulationVectorEnv(VectorEnv):
 
     _STATEFUL = {
         "env": ("keys", "episodes", "elapsed", "levels", "next_levels"),
-        "controller": ("arm_target", "gripper_target", "yaw_target", "last_action"),
+        "controller": ("arm_target", "arm_vel", "gripper_target", "yaw_target", "last_action"),
         "task": ("hold_count", "success", "cube_half"),
     }
 

@@ -94,6 +94,11 @@ class GraspRewardConfig:
     lift_max: float = 0.3  # m, clamp of the lift term
     hold_weight: float = 5.0
     hold_height: float = 0.2  # m above the table
+    #: Cost per unit of Cartesian command pushed into the workspace walls (``PandaController.
+    #: wall_push``; Cartesian action modes only).  Without it "down" is free once the hand is at
+    #: the table, the policy's mean settles on pushing down while it grasps, and lifting has to be
+    #: found by a run of rare upward samples (the seed-7 no-lift plateau, docs/PPO.md).
+    wall_weight: float = 0.5
 
 
 @dataclass
@@ -102,7 +107,7 @@ class GraspCubeConfig:
     physics_dt: float = 0.005  # s
     episode_length_s: float = 5.0
     action_mode: str = "joint_pos"
-    joint_speed_scale: float = 1.0
+    joint_speed_scale: float = 0.9  # share of the published joint velocity limits (envs/robot.py)
     cube_size: float = 0.05  # edge length [m]
     cube_mass: float = 0.1  # kg
     cube_friction: float = 1.0
@@ -408,7 +413,8 @@ class GraspCubeTask:
         lift = r.lift_weight * is_grasped * np.clip(height - self.cube_half - r.lift_start, 0.0, r.lift_max)
         is_held = is_grasped & (height > r.hold_height)
         hold = r.hold_weight * is_held
-        reward = approach + grasp + lift + hold
+        wall = r.wall_weight * self.ctl.wall_push
+        reward = approach + grasp + lift + hold - wall
 
         self.hold_count = np.where(is_held, self.hold_count + 1, 0)
         self.success |= self.hold_count >= self.cfg.success_hold_steps
@@ -421,6 +427,7 @@ class GraspCubeTask:
             "reward_grasp": grasp,
             "reward_lift": lift,
             "reward_hold": hold,
+            "reward_wall": -wall,
             "grasp_force": grasp_force,
             "object_height": height.copy(),
             "tcp_to_object": dist,

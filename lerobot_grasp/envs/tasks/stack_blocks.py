@@ -108,7 +108,7 @@ class StackBlocksConfig:
     physics_dt: float = 0.005  # s
     episode_length_s: float = 15.0
     action_mode: str = "ee_delta_pos_yaw"
-    joint_speed_scale: float = 1.0
+    joint_speed_scale: float = 0.9  # share of the published joint velocity limits (envs/robot.py)
     block_size: float = 0.05  # edge length [m]
     block_mass: float = 0.1  # kg
     block_friction: float = 1.0
@@ -312,9 +312,8 @@ class StackBlocksTask:
             fingers[held] = h - 0.001
         self.ctl.reset(ids, arm, fingers)
         if held.any():
-            self.ctl.gripper_target[ids[held]] = FINGER_RANGE[0]
+            self.ctl.set_gripper(ids[held], np.full(int(held.sum()), FINGER_RANGE[0]))
             self.ctl.last_action[ids[held], -1] = -1.0
-            self.ctl._write_ctrl(ids[held])
         self.hold_count[ids] = 0
         self.success[ids] = False
         self.fresh[ids] = True
