@@ -152,9 +152,8 @@ def test_adversarial_policy_and_watchdog_through_the_runner(tmp_path):
             _check(arm, prev, grip, SafetyConfig(velocity_scale=cfg.safety.velocity_scale, joint_margin=cfg.safety.joint_margin))
         prev = arm
         sent.append(arm)
-        env.sim.ctrl[0, :7] = arm
-        env.sim.ctrl[0, 7] = grip
         env.sim.frame_skip = 4
+        env.controller.track(np.asarray(arm)[None], np.array([grip]), 4 * env.sim.model.opt.timestep)
         env.sim.step()
     assert runner.stats.holds >= 35  # the outage ticks past the 0.1 s watchdog
     held = np.array(sent[90:120])

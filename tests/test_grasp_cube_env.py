@@ -205,7 +205,7 @@ def test_other_action_modes(mode, dim):
         a[2] = -1.0  # move down
     else:
         a[0] = 1.0  # rotate joint 1
-    for _ in range(10):
+    for _ in range(15):  # 0.6 s (acceleration-limited start, 0.1 s servo lag)
         obs, *_ = env.step(a)
     tcp1 = obs["environment_state"][:3] - obs["environment_state"][7:10]
     if mode == "ee_delta":

@@ -62,7 +62,7 @@ def _grasp_model(mass):
 def test_cube_at_rest_stays_put():
     m, d = _grasp_model(0.1)
     d.qpos[:7] = HOME_QPOS
-    d.ctrl[:7] = HOME_QPOS
+    d.act[:7] = HOME_QPOS  # integrated servo setpoints; ctrl[:7] = setpoint velocity = 0
     d.ctrl[7] = 0.04
     mujoco.mj_forward(m, d)
     start = d.body("cube").xpos.copy()
@@ -79,15 +79,16 @@ def test_closed_grasp_holds_heavy_cube_for_10s():
     lift = [ik.solve(q[None], np.array([[0.5, 0.0, 0.025 + 0.25 * k / 50]]), rot)[0] for k in range(51)]
     d.qpos[:7] = q
     d.qpos[7:9] = 0.04
-    d.ctrl[:7] = q
+    d.act[:7] = q
     d.ctrl[7] = 0.0  # close
     mujoco.mj_forward(m, d)
     for _ in range(100):
         mujoco.mj_step(m, d)
     for k in range(50):  # lift 25 cm in 2.5 s
+        d.ctrl[:7] = (lift[k + 1] - lift[k]) / (10 * m.opt.timestep)  # setpoint velocity
         for j in range(10):
-            d.ctrl[:7] = lift[k] + (lift[k + 1] - lift[k]) * j / 10
             mujoco.mj_step(m, d)
+    d.ctrl[:7] = 0.0
     rel0 = d.body("cube").xpos - d.site("tcp").xpos
     assert d.body("cube").xpos[2] > 0.2, "cube was not lifted"
     for _ in range(int(10.0 / m.opt.timestep)):
