@@ -23,13 +23,16 @@ echo "== 2/4 PPO from scratch until ${TARGET} success at level 3 (cap ${MINUTES}
 .venv/bin/lerobot-grasp-train --config_path=configs/grasp_cube_ppo_cpu.yaml \
   --target_success="$TARGET" --max_minutes="$MINUTES" --output_dir="$OUT/ppo"
 
-echo "== 3/4 evaluation of the trained policy per curriculum level"
-.venv/bin/lerobot-grasp-eval --policy.path="$OUT/ppo/checkpoints/last/pretrained_model" \
+# The best evaluated checkpoint (a policy can degrade after its best evaluation); last if none was evaluated.
+CKPT="$OUT/ppo/checkpoints/best"
+[ -e "$CKPT" ] || CKPT="$OUT/ppo/checkpoints/last"
+echo "== 3/4 evaluation of the trained policy ($(basename "$(readlink -f "$CKPT")"), per curriculum level"
+.venv/bin/lerobot-grasp-eval --policy.path="$CKPT/pretrained_model" \
   --env.type=grasp_cube --env.action_mode=ee_delta_pos_yaw --suite=levels --n_episodes=50 \
   --output_dir="$OUT/ppo_eval" > /dev/null
 
 echo "== 4/4 rollouts as a LeRobot dataset + Rerun replay"
-.venv/bin/lerobot-grasp-record --policy.path="$OUT/ppo/checkpoints/last/pretrained_model" --env.type=grasp_cube \
+.venv/bin/lerobot-grasp-record --policy.path="$CKPT/pretrained_model" --env.type=grasp_cube \
   --env.action_mode=ee_delta_pos_yaw --env.obs_type=pixels_state --env.image_size=64 --env.curriculum_level=1 \
   --num_episodes=4 --num_envs=4 --dataset.repo_id=local/grasp_cube_ppo_rollouts --dataset.root="$OUT/dataset" \
   --progress_bar=false

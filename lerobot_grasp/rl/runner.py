@@ -316,6 +316,17 @@ class PPORunner:
             dist.barrier()
         return final
 
+    def mark_best(self, output_dir: Path, checkpoint: Path) -> None:
+        """Point ``checkpoints/best`` at ``checkpoint`` (atomic symlink swap; rank 0 only)."""
+        if not self.dist.is_main:
+            return
+        ckpts = Path(output_dir) / "checkpoints"
+        link_tmp = ckpts / f".best_{os.getpid()}"
+        if link_tmp.is_symlink() or link_tmp.exists():
+            link_tmp.unlink()
+        os.symlink(Path(checkpoint).name, link_tmp)
+        os.replace(link_tmp, ckpts / "best")
+
     def _save_training_state(self, d: Path) -> None:
         """Rank 0 writes everything; the other ranks send it their env state (no shared disk needed)."""
         env_state = self._rank_state()

@@ -174,7 +174,12 @@ def _train_config_json(cfg: TrainPPOConfig) -> str:
 
 
 def train(cfg: TrainPPOConfig) -> Path:
-    """Run PPO; returns the path of the last checkpoint."""
+    """Run PPO; returns the path of the last checkpoint.
+
+    ``checkpoints/last`` is the newest checkpoint (what ``--resume`` continues); ``checkpoints/best``
+    the one with the best in-training evaluation at the last curriculum level (what the main job
+    evaluates and what we ship: a policy can collapse after its best evaluation).
+    """
     from lerobot_grasp.policies.grasp_ppo.processor_grasp_ppo import make_grasp_ppo_pre_post_processors
     from lerobot_grasp.rl.plots import plot_learning_curve
     from lerobot_grasp.rl.runner import format_stats
@@ -210,11 +215,13 @@ def train(cfg: TrainPPOConfig) -> Path:
     try:
         while runner.iteration < cfg.max_iterations:
             it = runner.iterate()
+            new_best = False
             final_level = runner.curriculum.level == len(runner.env.cfg.levels) - 1
             if runner.eval_env is not None and final_level and cfg.eval_freq and it.iteration % cfg.eval_freq == 0:
                 t_e = time.perf_counter()
                 it.stats["eval_success"] = runner.evaluate()
                 t_start += time.perf_counter() - t_e  # evaluation time is not training time
+                new_best = runner.best_eval is None or it.stats["eval_success"] > runner.best_eval
                 runner.best_eval = max(runner.best_eval or 0.0, it.stats["eval_success"])
                 if cfg.target_success and it.stats["eval_success"] >= cfg.target_success and runner.reached_target_at is None:
                     runner.reached_target_at = {"iteration": it.iteration, "env_steps": it.env_steps, "wall_s": it.wall_s}
@@ -234,8 +241,11 @@ def train(cfg: TrainPPOConfig) -> Path:
                     log.info("%s%s", format_stats(it), extra)
             done_target = runner.reached_target_at is not None
             over_budget = (runner.wall_s - start_wall) >= budget_s
-            if it.iteration % cfg.save_freq == 0 or done_target or over_budget or it.iteration == cfg.max_iterations:
-                runner.save_checkpoint(out, train_json, processors)
+            if new_best or it.iteration % cfg.save_freq == 0 or done_target or over_budget or it.iteration == cfg.max_iterations:
+                saved = runner.save_checkpoint(out, train_json, processors)
+                if new_best:  # checkpoints/best: the best deterministic evaluation so far
+                    runner.mark_best(out, saved)
+                    runner.best_iteration = it.iteration
                 if main:
                     plot_learning_curve(runner.history, out / "learning_curve.png")
             if done_target:
@@ -252,7 +262,9 @@ def train(cfg: TrainPPOConfig) -> Path:
     if main:
         summary = {"stop_reason": stop_reason, "iterations": runner.iteration, "env_steps": runner.env_steps,
                    "train_wall_s": runner.wall_s, "final_curriculum_level": runner.curriculum.level,
-                   "best_eval_success": runner.best_eval, "reached_target_at": runner.reached_target_at,
+                   "best_eval_success": runner.best_eval, "best_iteration": getattr(runner, "best_iteration", None),
+                   "best_checkpoint": str((out / "checkpoints" / "best").resolve()) if (out / "checkpoints" / "best").exists() else None,
+                   "reached_target_at": runner.reached_target_at,
                    "median_rollout_s": _median(runner.history, "rollout_s"),
                    "median_update_s": _median(runner.history, "update_s"), "versions": _versions()}
         (out / "train_summary.json").write_text(json.dumps(summary, indent=1))
