@@ -47,7 +47,12 @@ class StackExpertParams:
     hand_clearance: float = 0.035  # m, a neighbour whose top is this far above the grasped block's
     #: centre can touch the hand's underside (4.8 cm above the TCP)
     hand_reach: float = 0.15  # m, the hand's half-length (10 cm) + half a block + margin
-    gain: float = 1.0  # action = gain * error / max_ee_step (clipped to [-1, 1])
+    #: action = gain * error / max_ee_step (clipped to [-1, 1]).  0.5: the servo follows its
+    #: setpoint with a 0.1 s lag (2.5 control steps) under the Panda's acceleration limits, and a
+    #: full-gain step on the measured error overshoots the 6 mm alignment tolerance back and
+    #: forth (level 2: 0/16 at gain 1.0, 16/16 at 0.5, 11/16 at 0.6; check in
+    #: tests/test_stack_blocks.py::test_expert_solves_each_level).
+    gain: float = 0.5
     max_ee_step: float = 0.02  # m, the controller's TCP step at |action| = 1
     max_rot_step: float = 0.1  # rad, the controller's yaw step at |action| = 1
     yaw_gain: float = 0.3  # below 1: the hand's yaw lags the command, full gain overshoots
