@@ -3,11 +3,15 @@
     python benchmarks/bench_seed_sweep.py --seeds 100 101 ... 109 [--max-minutes 15] [--json OUT] [--plot OUT]
 
 Per seed: ``lerobot-grasp-train --config_path=configs/grasp_cube_ppo_cpu.yaml --seed=S
---max_minutes=15 --target_success=0.95 --eval_freq=5`` (in-training evaluation: 100 episodes at
+--max_minutes=15 --target_success=0.98 --eval_freq=5`` (in-training evaluation: 100 episodes at
 level 3, deterministic, every 5 iterations once the curriculum is there; evaluation time not
 counted), then LeRobot's own ``lerobot-eval`` on the checkpoint the run ships
 (``checkpoints/best``) over 100 *other* held-out episodes at level 3 (``--seed=1000000``).
-A seed passes when that lerobot-eval success is >= 95% within the training budget.  Resumable:
+A seed passes when that lerobot-eval success is >= 95% within the training budget.  Training
+stops at 98% in its own evaluation, not at the first 95%: a checkpoint selected on one noisy
+100-episode evaluation at 95% scores below 95% on fresh episodes too often (seed 101: 95% in
+training, 92% through lerobot-eval).  "Time to 95%" is read from the run's history: the first
+in-training evaluation >= 95%.  Resumable:
 seeds whose result is already in ``--out`` are not rerun.  Reports median and worst time to the
 target and success, and a plot of the spread.
 """
@@ -48,14 +52,17 @@ def run_seed(seed: int, args) -> dict:
                    check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     info = json.loads((eval_dir / "eval_info.json").read_text())
     overall = info.get("overall", info)
+    hist = json.loads((out / "checkpoints" / "last" / "training_state" / "trainer_state.json").read_text())["history"]
+    first95 = next((h for h in hist if h.get("eval_success", 0) >= args.pass_threshold), None)
     hit = summary["reached_target_at"]
     row = {"seed": seed, "train_wall_s": summary["train_wall_s"], "process_wall_s": wall,
-           "reached_in_training_at_s": hit["wall_s"] if hit else None,
-           "reached_in_training_at_steps": hit["env_steps"] if hit else None,
+           "reached_in_training_at_s": first95["wall_s"] if first95 else None,
+           "reached_in_training_at_steps": first95["env_steps"] if first95 else None,
+           "stop_target_reached_at_s": hit["wall_s"] if hit else None,
            "best_iteration": summary.get("best_iteration"), "best_eval_in_training": summary["best_eval_success"],
            "lerobot_eval_success": overall["pc_success"] / 100.0, "lerobot_eval_episodes": overall["n_episodes"],
            "checkpoint": str(ckpt.resolve())}
-    row["passed"] = row["lerobot_eval_success"] >= args.target and summary["train_wall_s"] <= args.max_minutes * 60 + 60
+    row["passed"] = row["lerobot_eval_success"] >= args.pass_threshold and summary["train_wall_s"] <= args.max_minutes * 60 + 60
     result_file.write_text(json.dumps(row, indent=1))
     return row
 
@@ -88,7 +95,8 @@ def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--seeds", type=int, nargs="+", default=list(range(100, 110)))
     p.add_argument("--max-minutes", type=float, default=15.0)
-    p.add_argument("--target", type=float, default=0.95)
+    p.add_argument("--target", type=float, default=0.98, help="in-training evaluation at which training stops")
+    p.add_argument("--pass-threshold", type=float, default=0.95, help="lerobot-eval success a seed must reach")
     p.add_argument("--episodes", type=int, default=100)
     p.add_argument("--config", default="configs/grasp_cube_ppo_cpu.yaml")
     p.add_argument("--out", type=Path, default=Path("outputs/bench_seed_sweep"))

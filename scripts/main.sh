@@ -2,7 +2,8 @@
 # The main job with embedded defaults (CPU only), into outputs/main/:
 #   1. the scripted expert on GraspCube level 3 through lerobot-eval, with rendered videos;
 #   2. PPO from scratch with configs/grasp_cube_ppo_cpu.yaml (512 envs) until its in-training evaluation
-#      (100 held-out episodes at curriculum level 3) reaches 95% success, or MAIN_TRAIN_MAX_MINUTES (default 30);
+#      (100 held-out episodes at curriculum level 3) reaches 98% success (so the checkpoint kept, checkpoints/best,
+#      holds >= 95% on fresh episodes), or MAIN_TRAIN_MAX_MINUTES (default 30);
 #   3. the trained policy evaluated per curriculum level with lerobot-grasp-eval (report + plot);
 #   4. a few episodes of it recorded as a LeRobotDataset (both cameras) and one replayed to a Rerun .rrd.
 set -euo pipefail
@@ -11,7 +12,7 @@ bash scripts/bootstrap.sh
 export MUJOCO_GL="${MUJOCO_GL:-egl}"
 OUT=outputs/main
 MINUTES="${MAIN_TRAIN_MAX_MINUTES:-30}"
-TARGET="${MAIN_TRAIN_TARGET:-0.95}"
+TARGET="${MAIN_TRAIN_TARGET:-0.98}"
 rm -rf "$OUT"
 mkdir -p "$OUT"
 
