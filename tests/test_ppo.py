@@ -140,6 +140,25 @@ def test_resume_is_exact(tmp_path):
     assert p.returncode != 0 and "does not exist" in p.stderr
 
 
+def test_best_checkpoint_is_the_best_evaluation(tmp_path):
+    """checkpoints/best = the first checkpoint with the highest in-training evaluation; last moves on."""
+    out = tmp_path / "run"
+    args = [a for a in TINY if not a.startswith("--eval_freq")]
+    p = run_cli(*args, "--max_iterations=4", "--curriculum.start_level=3", "--eval_freq=1", "--eval_episodes=4",
+                "--save_freq=100", f"--output_dir={out}")
+    assert p.returncode == 0, p.stderr[-3000:]
+    hist = json.loads((out / "checkpoints" / "last" / "training_state" / "trainer_state.json").read_text())["history"]
+    evals = [(h["iteration"], h["eval_success"]) for h in hist if "eval_success" in h]
+    assert len(evals) == 4
+    best_it = max(evals, key=lambda e: (e[1], -e[0]))[0]
+    best = out / "checkpoints" / "best"
+    assert best.is_symlink() and best.resolve().name == f"{best_it:06d}"
+    assert (best / "pretrained_model" / "model.safetensors").exists()
+    assert (out / "checkpoints" / "last").resolve().name == "000004"
+    summary = json.loads((out / "train_summary.json").read_text())
+    assert summary["best_iteration"] == best_it and summary["best_eval_success"] == max(e[1] for e in evals)
+
+
 def test_saved_policy_runs_in_lerobot_eval(tmp_path):
     out = tmp_path / "run"
     assert run_cli(*TINY, "--max_iterations=1", f"--output_dir={out}").returncode == 0

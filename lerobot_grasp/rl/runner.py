@@ -122,6 +122,8 @@ class PPORunner:
         self.ep_len = np.zeros(self.num_envs, dtype=np.int64)
         self.history: list[dict] = []
         self.best_eval: float | None = None
+        #: Iteration of ``checkpoints/best`` (the best in-training evaluation so far).
+        self.best_iteration: int | None = None
         self.reached_target_at: dict | None = None
         self.obs = None
 
@@ -350,7 +352,7 @@ class PPORunner:
             "iteration": self.iteration, "env_steps": self.env_steps, "wall_s": self.wall_s,
             "learning_rate": self.ppo.learning_rate, "curriculum": self.curriculum.state_dict(),
             "param_groups": opt["param_groups"], "world_size": self.dist.world_size,
-            "best_eval": self.best_eval, "reached_target_at": self.reached_target_at,
+            "best_eval": self.best_eval, "best_iteration": self.best_iteration, "reached_target_at": self.reached_target_at,
             "history": self.history,
         }
         (d / "trainer_state.json").write_text(json.dumps(meta))
@@ -377,6 +379,7 @@ class PPORunner:
         self.ppo.learning_rate = meta["learning_rate"]
         self.curriculum.load_state_dict(meta["curriculum"])
         self.best_eval, self.reached_target_at = meta.get("best_eval"), meta.get("reached_target_at")
+        self.best_iteration = meta.get("best_iteration")
         self.history = meta.get("history", [])
         tensors = load_pt(str(d / "optimizer_state.safetensors"))
         state: dict = {}

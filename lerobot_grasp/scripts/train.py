@@ -262,7 +262,7 @@ def train(cfg: TrainPPOConfig) -> Path:
     if main:
         summary = {"stop_reason": stop_reason, "iterations": runner.iteration, "env_steps": runner.env_steps,
                    "train_wall_s": runner.wall_s, "final_curriculum_level": runner.curriculum.level,
-                   "best_eval_success": runner.best_eval, "best_iteration": getattr(runner, "best_iteration", None),
+                   "best_eval_success": runner.best_eval, "best_iteration": runner.best_iteration,
                    "best_checkpoint": str((out / "checkpoints" / "best").resolve()) if (out / "checkpoints" / "best").exists() else None,
                    "reached_target_at": runner.reached_target_at,
                    "median_rollout_s": _median(runner.history, "rollout_s"),
