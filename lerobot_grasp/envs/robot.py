@@ -174,7 +174,7 @@ class PandaController:
         #: Commanded hand yaw of ``ee_delta_pos_yaw`` (relative to home).
         self.yaw_target = np.zeros(n)
         #: Per env, how much of the last Cartesian command pushed into the workspace walls
-        #: (0..~1.7; always 0 in joint modes).
+        #: (0..~1.7; 0 in the modes without a TCP workspace: joint_pos, joint_vel, ee_delta).
         self.wall_push = np.zeros(n)
         #: Last (clipped) action, part of the observation.
         self.last_action = np.zeros((n, self.action_dim))
@@ -220,9 +220,6 @@ class PandaController:
         self._write_ctrl(ids, dt)
 
     def rest_action(self, arm_qpos: np.ndarray, finger_opening: np.ndarray) -> np.ndarray:
-        return self._rest_action(arm_qpos, finger_opening)
-
-    def _rest_action(self, arm_qpos: np.ndarray, finger_opening: np.ndarray) -> np.ndarray:
         """The action that holds the robot where it is (what ``last_action`` starts as)."""
         grip = gripper_to_action(finger_opening)[:, None]
         if self.action_mode == "joint_pos":
