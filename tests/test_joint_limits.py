@@ -178,3 +178,32 @@ def test_objects_knocked_off_the_table_land_on_the_floor():
     z = task.cube_pos()[0, 2]
     assert abs(z - (FLOOR_Z + task.cube_half[0])) < 5e-3, f"cube at z={z:.3f}, floor at {FLOOR_Z}"
     env.close()
+
+
+def test_table_wall_kinematics_match_mujoco():
+    """TableWall's lowest robot point = MuJoCo's own kinematics (random configurations)."""
+    from lerobot_grasp.envs.scene import JOINT_LOWER, JOINT_UPPER, build_model
+    from lerobot_grasp.envs.table_wall import TableWall
+    from lerobot_grasp.envs.tasks.grasp_cube import GraspCubeConfig, GraspCubeTask
+
+    m = build_model(GraspCubeTask(GraspCubeConfig()).scene)
+    d = mujoco.MjData(m)
+    wall = TableWall(m)
+    rs = np.random.default_rng(0)
+    q = JOINT_LOWER + (JOINT_UPPER - JOINT_LOWER) * rs.uniform(size=(50, 7))
+    f = rs.uniform(0, 0.04, 50)
+    low = wall.lowest(q, f)
+    # link1 (and the base) cannot reach the table: the wall ignores them
+    robot = [g for g in range(m.ngeom) if m.body("link2").id <= m.geom_bodyid[g] <= m.body("right_finger").id]
+    for i in range(50):
+        d.qpos[:7], d.qpos[7:9] = q[i], f[i]
+        mujoco.mj_kinematics(m, d)
+        ref = []
+        for g in robot:
+            rot, c, size = d.geom_xmat[g].reshape(3, 3), d.geom_xpos[g], m.geom_size[g]
+            if m.geom_type[g] == mujoco.mjtGeom.mjGEOM_CAPSULE:
+                ref.append(c[2] - abs(rot[2, 2]) * size[1] - size[0])
+            else:
+                ref.append(c[2] - np.abs(rot[2, :]) @ size)
+        assert abs(low[i] - min(ref)) < 1e-9
+    assert (low < 0).any() and (low > 0).any()  # the sample covers both sides of the table top

@@ -40,14 +40,13 @@ class TableWall:
     def __init__(self, model: mujoco.MjModel, table_z: float = 0.0, margin: float = 0.001) -> None:
         self.table_z, self.margin = float(table_z), float(margin)
         arm_bodies = [int(model.jnt_bodyid[model.joint(n).id]) for n in JOINT_NAMES]
-        for j, n in enumerate(JOINT_NAMES):
+        for n in JOINT_NAMES:
             jid = model.joint(n).id
             if not np.allclose(model.jnt_axis[jid], (0, 0, 1)) or not np.allclose(model.jnt_pos[jid], 0):
                 raise ValueError(f"TableWall expects {n} about its body's z axis at the body origin")
         hand = model.body("hand").id
         fingers = [int(model.jnt_bodyid[model.joint(n).id]) for n in FINGER_JOINT_NAMES]
-        #: (body id, parent index in the chain or -1 for the base, joint kind, local pos, local rot)
-        self.chain: list[tuple[int, int, str]] = []
+        # The chain link1..link7, hand, fingers: local offsets, parents (-1: the base), joint kinds.
         order = arm_bodies + [hand] + fingers
         index = {b: k for k, b in enumerate(order)}
         self.base = int(model.body_parentid[arm_bodies[0]])
