@@ -27,7 +27,7 @@ echo "== 2/4 PPO from scratch until ${TARGET} success at level 3 (cap ${MINUTES}
 # The best evaluated checkpoint (a policy can degrade after its best evaluation); last if none was evaluated.
 CKPT="$OUT/ppo/checkpoints/best"
 [ -e "$CKPT" ] || CKPT="$OUT/ppo/checkpoints/last"
-echo "== 3/4 evaluation of the trained policy ($(basename "$(readlink -f "$CKPT")"), per curriculum level"
+echo "== 3/4 evaluation of the trained policy (checkpoint $(basename "$(readlink -f "$CKPT")")) per curriculum level"
 .venv/bin/lerobot-grasp-eval --policy.path="$CKPT/pretrained_model" \
   --env.type=grasp_cube --env.action_mode=ee_delta_pos_yaw --suite=levels --n_episodes=50 \
   --output_dir="$OUT/ppo_eval" > /dev/null
