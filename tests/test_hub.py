@@ -215,7 +215,10 @@ def test_model_card_yaml_sections_and_a_command_without_temporary_paths(tmp_path
     assert "--output_dir=<tmp>/run --config_path=configs/grasp_cube_ppo.yaml" in card
     assert "`observation.environment_state` (10)" in card and "Cameras: none" in card
     # the env version it was trained with (policies/grasp_cube_ppo/train_summary.json), and the card's
-    assert "versions: lerobot_grasp 0.1.0, mujoco 4.0.1 at training; card written with lerobot_grasp" in card
+    trained = json.loads((PPO / "train_summary.json").read_text())["versions"]
+    assert trained["lerobot_grasp"] and trained["mujoco"]
+    line = ", ".join(f"{k} {v}" for k, v in trained.items())
+    assert f"versions: {line} at training; card written with lerobot_grasp" in card
 
 
 def test_model_card_names_the_dataset_it_was_trained_on(tmp_path):
