@@ -96,3 +96,55 @@ def test_closed_grasp_holds_heavy_cube_for_10s():
     rel1 = d.body("cube").xpos - d.site("tcp").xpos
     slip = np.linalg.norm(rel1 - rel0)
     assert slip < 5e-3, f"cube slipped {slip * 1000:.1f} mm in 10 s"
+
+
+def test_the_env_physics_step_is_the_scene_default():
+    from lerobot_grasp.envs.scene import PHYSICS_DT
+    from lerobot_grasp.envs.tasks.grasp_cube import GraspCubeConfig
+    from lerobot_grasp.envs.tasks.stack_blocks import StackBlocksConfig
+
+    # the contact tests in this file run at SceneSpec's default step: it must be the envs' step
+    assert SceneSpec().timestep == GraspCubeConfig().physics_dt == StackBlocksConfig().physics_dt == PHYSICS_DT
+
+
+def test_dropped_cube_does_not_tunnel_through_the_table():
+    m, d = _grasp_model(0.1)
+    d.qpos[:7] = HOME_QPOS
+    d.act[:7] = HOME_QPOS
+    cube = m.body("cube").jntadr[0]
+    d.qpos[m.jnt_qposadr[cube] : m.jnt_qposadr[cube] + 3] = (0.5, 0.25, 0.025 + 0.6)  # off the arm's path
+    d.qvel[m.jnt_dofadr[cube] + 2] = -3.0  # 6.9 cm per physics step on impact (~4.4 m/s)
+    mujoco.mj_forward(m, d)
+    zmin = np.inf
+    for _ in range(int(2.0 / m.opt.timestep)):
+        mujoco.mj_step(m, d)
+        zmin = min(zmin, d.body("cube").xpos[2])
+    z = d.body("cube").xpos[2]
+    assert abs(z - 0.025) < 2e-3, f"cube came to rest at z={z:.4f} (table top at 0, half-size 0.025)"
+    assert zmin > 0.0, f"cube centre went {-zmin * 1000:.1f} mm below the table top"
+
+
+def test_a_full_speed_sweep_of_the_closed_hand_pushes_the_cube_away():
+    """No tunnelling: the hand at 0.9x the joint-1 limit (~1 m/s at the TCP) hits the cube."""
+    m, d = _grasp_model(0.1)
+    ik = BatchedIK()
+    _, rot = ik.tcp_pose(HOME_QPOS[None])
+    yaw = -0.35  # start beside the cube (y ~ -0.18 m), TCP at the cube's centre height
+    q = ik.solve(HOME_QPOS[None], np.array([[0.5 * math.cos(yaw), 0.5 * math.sin(yaw), 0.03]]), rot)[0]
+    d.qpos[:7] = q
+    d.act[:7] = q
+    d.ctrl[7] = 0.0  # fingers closed: a solid 2 cm wide block, the cube cannot pass between them
+    mujoco.mj_forward(m, d)
+    for _ in range(int(0.5 / m.opt.timestep)):
+        mujoco.mj_step(m, d)
+    start = d.body("cube").xpos.copy()
+    assert np.linalg.norm(start[:2] - (0.5, 0.0)) < 2e-3, "the cube was disturbed before the sweep"
+    d.ctrl[0] = 0.9 * 2.175
+    for _ in range(int(0.4 / m.opt.timestep)):
+        mujoco.mj_step(m, d)
+    d.ctrl[0] = 0.0
+    for _ in range(int(1.0 / m.opt.timestep)):
+        mujoco.mj_step(m, d)
+    moved = d.body("cube").xpos - start
+    assert moved[1] > 0.03, f"the hand swept through the cube's place but it moved only {moved * 1000} mm"
+    assert d.body("cube").xpos[2] > 0.0, "the cube was pushed into the table"

@@ -12,7 +12,7 @@ from conftest import make_single, make_vec
 def test_make_vec_entry_point_exposes_model_and_frame_skip():
     env = gym.make_vec("lerobot_grasp/GraspCube-v0", num_envs=3, vectorization_mode="vector_entry_point")
     assert env.num_envs == 3
-    assert env.unwrapped.frame_skip == 8
+    assert env.unwrapped.frame_skip == 4
     assert env.unwrapped.model.nu == 8
     assert env.metadata["autoreset_mode"] == gym.vector.AutoresetMode.SAME_STEP
     obs, _ = env.reset(seed=0)

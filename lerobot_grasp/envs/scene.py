@@ -119,6 +119,9 @@ WORLD_CONTYPE, WORLD_CONAFFINITY = 1, 3
 #: (no pair with the robot or the table: 4 & 1|3 = 0 and 1 & 1 only from the objects' side).
 FLOOR_CONTYPE, FLOOR_CONAFFINITY = 4, 1
 FLOOR_Z = -0.75
+#: Physics step of every task [s]: 4 steps per 25 Hz control step.  0.005 s costs 1.8-1.9x the env
+#: step time for the same contact behaviour (docs/BENCHMARKS.md, "physics dt"; tests/test_scene.py).
+PHYSICS_DT = 0.01
 
 
 @dataclass(frozen=True)
@@ -140,7 +143,7 @@ class ObjectSpec:
 @dataclass
 class SceneSpec:
     objects: list[ObjectSpec] = field(default_factory=list)
-    timestep: float = 0.005
+    timestep: float = PHYSICS_DT
     #: Camera images are rendered at this default size (the env may override).
     camera_names: tuple[str, str] = ("front", "wrist")
 

@@ -23,7 +23,7 @@ import numpy as np
 from lerobot_grasp.envs import rng
 from lerobot_grasp.envs.engine import BatchedSim
 from lerobot_grasp.envs.robot import PandaController, quat_canonical, yaw_quat
-from lerobot_grasp.envs.scene import FINGER_RANGE, HOME_QPOS, ObjectSpec, SceneSpec
+from lerobot_grasp.envs.scene import FINGER_RANGE, HOME_QPOS, PHYSICS_DT, ObjectSpec, SceneSpec
 
 TASK_DESCRIPTION = "Grasp the red cube and lift it."
 #: A pad's contact force counts as squeezing when within 45 degrees of the closing direction.
@@ -104,7 +104,7 @@ class GraspRewardConfig:
 @dataclass
 class GraspCubeConfig:
     control_freq: float = 25.0  # Hz
-    physics_dt: float = 0.005  # s
+    physics_dt: float = PHYSICS_DT  # s (4 physics steps per 25 Hz control step)
     episode_length_s: float = 5.0
     action_mode: str = "joint_pos"
     joint_speed_scale: float = 0.9  # share of the published joint velocity limits (envs/robot.py)

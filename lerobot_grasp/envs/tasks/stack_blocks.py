@@ -39,7 +39,7 @@ import numpy as np
 from lerobot_grasp.envs import rng
 from lerobot_grasp.envs.engine import BatchedSim
 from lerobot_grasp.envs.robot import PandaController, quat_canonical, yaw_quat
-from lerobot_grasp.envs.scene import FINGER_RANGE, HOME_QPOS, ObjectSpec, SceneSpec
+from lerobot_grasp.envs.scene import FINGER_RANGE, HOME_QPOS, PHYSICS_DT, ObjectSpec, SceneSpec
 from lerobot_grasp.envs.tasks.grasp_cube import SQUEEZE_COS, check_level
 
 TASK_DESCRIPTION = "Stack the green block on the red block, then the blue block on the green block."
@@ -105,7 +105,7 @@ class StackRewardConfig:
 @dataclass
 class StackBlocksConfig:
     control_freq: float = 25.0  # Hz
-    physics_dt: float = 0.005  # s
+    physics_dt: float = PHYSICS_DT  # s (4 physics steps per 25 Hz control step)
     episode_length_s: float = 15.0
     action_mode: str = "ee_delta_pos_yaw"
     joint_speed_scale: float = 0.9  # share of the published joint velocity limits (envs/robot.py)
