@@ -95,7 +95,7 @@ def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--seeds", type=int, nargs="+", default=list(range(100, 110)))
     p.add_argument("--max-minutes", type=float, default=15.0)
-    p.add_argument("--target", type=float, default=0.98, help="in-training evaluation at which training stops")
+    p.add_argument("--target", type=float, default=0.99, help="in-training evaluation at which training stops")
     p.add_argument("--pass-threshold", type=float, default=0.95, help="lerobot-eval success a seed must reach")
     p.add_argument("--episodes", type=int, default=100)
     p.add_argument("--config", default="configs/grasp_cube_ppo_cpu.yaml")

@@ -6,7 +6,7 @@ num_envs: 2048
 max_iterations: 5000
 seed: 1
 curriculum:
-  success_threshold: 0.7
+  success_threshold: 0.5
 policy:
   num_learning_epochs: 5
   num_mini_batches: 4

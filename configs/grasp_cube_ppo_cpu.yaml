@@ -1,13 +1,17 @@
-# PPO on GraspCube for a CPU-only machine (2 cores: 512 envs beat 2048 in wall-clock)
+# PPO on GraspCube for a CPU-only machine (2 cores).
 # lerobot-grasp-train --config_path=configs/grasp_cube_ppo_cpu.yaml
+# 256 envs and promotion at 50% training success reach 95% at level 3 sooner than 512 envs at the
+# spec's 70% (docs/BENCHMARKS.md, "Speed levers"); the in-training evaluation (which picks
+# checkpoints/best and stops at --target_success) runs 200 held-out episodes.
 env:
   type: grasp_cube
   action_mode: ee_delta_pos_yaw
-num_envs: 512
-max_iterations: 5000
+num_envs: 256
+max_iterations: 10000
 seed: 1
+eval_episodes: 200
 curriculum:
-  success_threshold: 0.7
+  success_threshold: 0.5
 policy:
   num_learning_epochs: 5
   num_mini_batches: 4

@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # The main job with embedded defaults (CPU only), into outputs/main/:
 #   1. the scripted expert on GraspCube level 3 through lerobot-eval, with rendered videos;
-#   2. PPO from scratch with configs/grasp_cube_ppo_cpu.yaml (512 envs) until its in-training evaluation
-#      (100 held-out episodes at curriculum level 3) reaches 98% success (so the checkpoint kept, checkpoints/best,
+#   2. PPO from scratch with configs/grasp_cube_ppo_cpu.yaml (256 envs) until its in-training evaluation
+#      (200 held-out episodes at curriculum level 3) reaches 98% success (so the checkpoint kept, checkpoints/best,
 #      holds >= 95% on fresh episodes), or MAIN_TRAIN_MAX_MINUTES (default 30);
 #   3. the trained policy evaluated per curriculum level with lerobot-grasp-eval (report + plot);
 #   4. a few episodes of it recorded as a LeRobotDataset (both cameras) and one replayed to a Rerun .rrd.

@@ -89,3 +89,15 @@ def test_closed_loop_rehearsal_over_dds(tmp_path):
     assert result["latency"]["n"] > 300, diag
     if b["missed_ticks"] == 0 and result["holds"] == 0:  # ran exactly as in simulation: same outcome per seed
         assert b["successes"] == in_sim_success(POLICY, 1000, 2, 3), diag
+
+
+def test_bridge_rates_beyond_the_training_physics_step(dp):
+    """The sim robot publishes at 50 Hz on the training step (10 ms), and at 1 kHz on a 1 ms step."""
+    from lerobot_grasp.deploy.bridge import SimBridge
+
+    b50 = SimBridge(AdapterConfig(), rate_hz=50.0, dp=dp)
+    assert (b50.env.sim.model.opt.timestep, b50.env.sim.frame_skip, b50.ticks_per_step) == (0.01, 2, 2)
+    b1k = SimBridge(AdapterConfig(), rate_hz=1000.0, dp=dp)
+    assert (b1k.env.sim.model.opt.timestep, b1k.env.sim.frame_skip, b1k.ticks_per_step) == (0.001, 1, 40)
+    with pytest.raises(ValueError, match="rate_hz=60"):
+        SimBridge(AdapterConfig(), rate_hz=60.0, dp=dp)

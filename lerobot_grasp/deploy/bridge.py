@@ -1,6 +1,7 @@
 """Sim-as-robot: GraspCube in MuJoCo speaking ROS 2 over DDS, for closed-loop rehearsals.
 
-The bridge is the robot: in real time at ``rate_hz`` (default 50 Hz) it publishes
+The bridge is the robot: in real time at ``rate_hz`` (default 50 Hz; above 100 Hz, the training
+physics step of 10 ms, it simulates at ``1 / rate_hz`` instead, e.g. 1 ms at 1 kHz) it publishes
 ``sensor_msgs/JointState`` (arm + fingers, by name) and the cube's ``geometry_msgs/PoseStamped``
 in the base frame, stamped with the wall clock; waits up to ``command_wait`` of a period for the
 runner's ``JointTrajectory`` commands, writes them into the position servos' targets (as a
@@ -83,6 +84,11 @@ class SimBridge:
 
         self.cfg = cfg
         task_cfg = GraspCubeConfig(action_mode=action_mode, curriculum_level=curriculum_level)
+        if rate_hz * task_cfg.physics_dt > 1.0 + 1e-9:
+            # A robot that publishes faster than the training physics step (a 1 kHz driver): the
+            # bridge simulates at its own period instead (finer, the same contacts; docs/DEPLOY.md).
+            task_cfg = GraspCubeConfig(action_mode=action_mode, curriculum_level=curriculum_level,
+                                       physics_dt=1.0 / rate_hz)
         self.env = ManipulationVectorEnv(GraspCubeTask, task_cfg, num_envs=1, render_mode=None, num_threads=1, autoreset=False)
         physics_dt = task_cfg.physics_dt
         sub = 1.0 / (rate_hz * physics_dt)

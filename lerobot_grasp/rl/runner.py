@@ -85,6 +85,9 @@ def make_expert(name: str):
 
 
 # ----------------------------------------------------------------------------- runner
+#: First seed of the in-training evaluations (disjoint from training's episodes, from
+#: lerobot-eval's --seed=1000000 sets and lerobot-grasp-eval's 20,000,000).
+EVAL_SEED_BASE = 10_000_000
 @dataclass
 class IterationLog:
     iteration: int
@@ -274,9 +277,17 @@ class PPORunner:
 
     # ------------------------------------------------------------------ evaluation
     @torch.inference_mode()
-    def evaluate(self, seed: int = 10_000_000) -> float:
-        """Deterministic success rate on ``eval_env`` (all envs one episode, held-out seeds)."""
+    def evaluate(self, seed: int | None = None) -> float:
+        """Deterministic success rate on ``eval_env`` (all envs one episode, held-out seeds).
+
+        Every evaluation plays *fresh* episodes (seeds from ``EVAL_SEED_BASE + iteration *
+        num_envs``; deterministic, so a resumed run evaluates the same ones): on one fixed set,
+        keeping the best of many evaluations picks the checkpoint that happens to fit that set
+        (a run read 100% on its fixed 200 episodes and 93% on lerobot-eval's 100; docs/PPO.md).
+        """
         env = self.eval_env
+        if seed is None:
+            seed = EVAL_SEED_BASE + self.iteration * env.num_envs
         obs, _ = env.reset(seed=seed, options={"curriculum_level": len(env.cfg.levels) - 1})
         done = np.zeros(env.num_envs, dtype=bool)
         success = np.zeros(env.num_envs, dtype=bool)
