@@ -3,17 +3,17 @@
     python benchmarks/bench_seed_sweep.py --seeds 100 101 ... 109 [--max-minutes 15] [--json OUT] [--plot OUT]
 
 Per seed: ``lerobot-grasp-train --config_path=configs/grasp_cube_ppo_cpu.yaml --seed=S
---max_minutes=15 --target_success=0.98 --eval_freq=5`` (in-training evaluation: 100 episodes at
-level 3, deterministic, every 5 iterations once the curriculum is there; evaluation time not
-counted), then LeRobot's own ``lerobot-eval`` on the checkpoint the run ships
-(``checkpoints/best``) over 100 *other* held-out episodes at level 3 (``--seed=1000000``).
-A seed passes when that lerobot-eval success is >= 95% within the training budget.  Training
-stops at 98% in its own evaluation, not at the first 95%: a checkpoint selected on one noisy
-100-episode evaluation at 95% scores below 95% on fresh episodes too often (seed 101: 95% in
-training, 92% through lerobot-eval).  "Time to 95%" is read from the run's history: the first
-in-training evaluation >= 95%.  Resumable:
-seeds whose result is already in ``--out`` are not rerun.  Reports median and worst time to the
-target and success, and a plot of the spread.
+--max_minutes=15 --target_success=0.99 --eval_freq=5`` (in-training evaluation: 200 *fresh*
+episodes at level 3 each time (the preset's ``eval_episodes``), deterministic, every 5 iterations
+once the curriculum is there; evaluation time not counted), then LeRobot's own ``lerobot-eval``
+on the checkpoint the run ships (``checkpoints/best``) over 100 *other* held-out episodes at
+level 3 (``--seed=1000000``).  A seed passes when that lerobot-eval success is >= 95% within the
+training budget.  Training stops at 99% in its own evaluation, not at the first 95%: the best of
+many noisy evaluations overstates the policy (first-95% stops shipped 92% policies, and on a
+*fixed* evaluation set a 100% read went with 93% on lerobot-eval; docs/BENCHMARKS.md).
+"Time to 95%" is read from the run's history: the first in-training evaluation >= 95%.
+Resumable: seeds whose result is already in ``--out`` are not rerun.  Reports median and worst
+time to the target and success, and a plot of the spread.
 """
 
 from __future__ import annotations
