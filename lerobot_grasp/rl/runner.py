@@ -85,9 +85,11 @@ def make_expert(name: str):
 
 
 # ----------------------------------------------------------------------------- runner
-#: First seed of the in-training evaluations (disjoint from training's episodes, from
-#: lerobot-eval's --seed=1000000 sets and lerobot-grasp-eval's 20,000,000).
+#: First seed of the in-training evaluations (above training's seeds, apart from lerobot-eval's
+#: --seed=1000000 sets and lerobot-grasp-eval's 20,000,000).
 EVAL_SEED_BASE = 10_000_000
+
+
 @dataclass
 class IterationLog:
     iteration: int
