@@ -1,6 +1,7 @@
 """Joint speed, acceleration and jerk of the simulated Panda against its published limits.
 
     python benchmarks/bench_joint_limits.py [--envs 64] [--steps 120] [--json OUT]
+    python benchmarks/bench_joint_limits.py --substep-profile joint_pos
 
 For every action mode and four action sequences (uniform random, full-scale random sign "bang",
 full-scale square waves of 2 and 6 control steps), ``--envs`` envs at curriculum level 3 run one
@@ -75,12 +76,48 @@ def probe(mode: str, kind: str, n: int, steps: int, contacts: bool, seed: int = 
             "jerk": (peak["jerk"] / JOINT_JERK_LIMIT).tolist()}
 
 
+def substep_profile(mode: str, n: int = 16, steps: int = 120, seed: int = 0) -> None:
+    """Where in the control step the free-motion accelerations peak: per substep, the peak and
+    the mean |acceleration| / limit of each joint (uniform random actions, robot contacts off)."""
+    env = gym.make_vec("lerobot_grasp/GraspCube-v0", num_envs=n, vectorization_mode="vector_entry_point",
+                       action_mode=mode, autoreset=False, curriculum_level=3)
+    sim, ctl = env.sim, env.controller
+    m = sim.model
+    robot = [g for g in range(m.ngeom) if m.body_rootid[m.geom_bodyid[g]] == m.body("link0").id]
+    sim.expand("geom_contype")[:, robot] = 0
+    sim.expand("geom_conaffinity")[:, robot] = 0
+    dt, rec, prev = m.opt.timestep, {k: [] for k in range(sim.frame_skip)}, [None]
+
+    def step(ids=None):
+        for k in range(sim.frame_skip):
+            sim.batch.step(ids, nstep=1, stage=mujoco.mjtStage.mjSTAGE_VEL)
+            v = sim.qvel[:, ctl.arm_dadr].copy()
+            if prev[0] is not None:
+                rec[k].append(np.abs((v - prev[0]) / dt) / JOINT_ACC_LIMIT)
+            prev[0] = v
+
+    sim.step = step
+    env.reset(seed=seed)
+    rs = np.random.default_rng(seed)
+    for t in range(steps):
+        env.step(action("uniform", rs, t, n, action_dim(mode)).astype(np.float32))
+    env.close()
+    for k, a in rec.items():
+        a = np.array(a)
+        print(f"{mode} substep {k}: peak acc/limit per joint {np.round(a.max((0, 1)), 2)}, mean {np.round(a.mean((0, 1)), 2)}")
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--envs", type=int, default=64)
     p.add_argument("--steps", type=int, default=120)
     p.add_argument("--json", type=Path, default=None)
+    p.add_argument("--substep-profile", metavar="MODE", default=None,
+                   help="only print where in the control step MODE's accelerations peak")
     args = p.parse_args()
+    if args.substep_profile:
+        substep_profile(args.substep_profile)
+        return
     rows = []
     print(f"{'mode':17s} {'sequence':9s} {'contacts':8s} {'vel/limit':>9s} {'acc/limit':>9s} {'jerk/limit':>10s}")
     for mode in ACTION_MODES:
