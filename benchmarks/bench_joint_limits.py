@@ -86,14 +86,17 @@ def substep_profile(mode: str, n: int = 16, steps: int = 120, seed: int = 0) -> 
     robot = [g for g in range(m.ngeom) if m.body_rootid[m.geom_bodyid[g]] == m.body("link0").id]
     sim.expand("geom_contype")[:, robot] = 0
     sim.expand("geom_conaffinity")[:, robot] = 0
-    dt, rec, prev = m.opt.timestep, {k: [] for k in range(sim.frame_skip)}, [None]
+    dt, rec, prev, spikes = m.opt.timestep, {k: [] for k in range(sim.frame_skip)}, [None], []
 
     def step(ids=None):
         for k in range(sim.frame_skip):
             sim.batch.step(ids, nstep=1, stage=mujoco.mjtStage.mjSTAGE_VEL)
             v = sim.qvel[:, ctl.arm_dadr].copy()
             if prev[0] is not None:
-                rec[k].append(np.abs((v - prev[0]) / dt) / JOINT_ACC_LIMIT)
+                a = np.abs((v - prev[0]) / dt) / JOINT_ACC_LIMIT
+                rec[k].append(a)
+                for e, j in zip(*np.nonzero(a > 2.0)):  # joint, setpoint, joint velocity, setpoint velocity
+                    spikes.append((j + 1, sim.act[e, j], v[e, j], sim.ctrl[e, j]))
             prev[0] = v
 
     sim.step = step
@@ -105,6 +108,11 @@ def substep_profile(mode: str, n: int = 16, steps: int = 120, seed: int = 0) -> 
     for k, a in rec.items():
         a = np.array(a)
         print(f"{mode} substep {k}: peak acc/limit per joint {np.round(a.max((0, 1)), 2)}, mean {np.round(a.mean((0, 1)), 2)}")
+    if spikes:
+        sp = np.array(spikes)
+        print(f"{len(sp)} samples over 2x: joints {sorted(set(sp[:, 0].astype(int).tolist()))}, setpoint "
+              f"{sp[:, 1].min():.2f}..{sp[:, 1].max():.2f} rad, joint velocity {sp[:, 2].min():.2f}..{sp[:, 2].max():.2f}, "
+              f"setpoint velocity {sp[:, 3].min():.2f}..{sp[:, 3].max():.2f} rad/s")
 
 
 def main() -> None:
