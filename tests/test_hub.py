@@ -10,6 +10,7 @@ import os
 import shutil
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -325,3 +326,15 @@ def test_train_push_card_names_its_versions_and_no_temporary_paths(tmp_path):
     assert "--output_dir=<tmp>/run" in card and str(tmp_path) not in card
     env = json.loads((out / "checkpoints" / "last" / "pretrained_model" / "train_config.json").read_text())["env"]
     assert (env["type"], env["curriculum_level"]) == ("grasp_cube", 1)  # --env.* without --env.type
+
+
+def test_public_command_of_a_checkout_inside_a_temporary_dir(tmp_path):
+    from lerobot_grasp.datasets.cards import public_command
+
+    clone = Path(tempfile.mkdtemp(prefix="clone"))  # a checkout cloned into /tmp
+    try:
+        cmd = f"lerobot-grasp-record --policy.path={clone / 'policies' / 'grasp_cube_ppo'} --dataset.root={tmp_path / 'ds'}"
+        assert public_command(cmd, cwd=str(clone)) == (
+            "lerobot-grasp-record --policy.path=policies/grasp_cube_ppo --dataset.root=<tmp>/ds")
+    finally:
+        shutil.rmtree(clone)

@@ -99,12 +99,15 @@ def public_path(path: str, cwd: str | None = None) -> str:
         return f"<tmp>/{name}"  # pytest's tmp_path, or a hidden scratch dir (mktemp -d outputs/.x.XXXX)
     if os.path.isabs(path):
         real = os.path.realpath(path)
-        for root in _temp_roots():
-            if real == root or real.startswith(root.rstrip("/") + "/") or path.startswith(root.rstrip("/") + "/"):
-                return f"<tmp>/{name}"
+        roots = [r.rstrip("/") for r in _temp_roots()]
         here = os.path.realpath(cwd or os.getcwd())
-        if real.startswith(here.rstrip("/") + "/"):
+        # Inside the checkout -> relative, also when the checkout itself lives in a temp dir
+        # (a clone in /tmp); not when the working directory *is* a temp root.
+        if real.startswith(here.rstrip("/") + "/") and here.rstrip("/") not in roots:
             return os.path.relpath(real, here)
+        for root in roots:
+            if real == root or real.startswith(root + "/") or path.startswith(root + "/"):
+                return f"<tmp>/{name}"
         home = os.path.expanduser("~")
         if home not in ("", "/") and path.startswith(home.rstrip("/") + "/"):
             return "~/" + path[len(home.rstrip("/")) + 1:]
