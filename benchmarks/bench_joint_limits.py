@@ -38,15 +38,21 @@ def action(kind: str, rs, t: int, n: int, dim: int) -> np.ndarray:
     return np.full((n, dim), 1.0 if (t // period) % 2 == 0 else -1.0)
 
 
-def probe(mode: str, kind: str, n: int, steps: int, contacts: bool, seed: int = 0) -> dict:
+def _env(mode: str, n: int, contacts: bool):
+    """``n`` level-3 GraspCube envs in ``mode``; ``contacts=False``: the robot collides with nothing."""
     env = gym.make_vec("lerobot_grasp/GraspCube-v0", num_envs=n, vectorization_mode="vector_entry_point",
                        action_mode=mode, autoreset=False, curriculum_level=3)
-    sim, ctl = env.sim, env.controller
     if not contacts:
-        m = sim.model
+        sim, m = env.sim, env.sim.model
         robot = [g for g in range(m.ngeom) if m.body_rootid[m.geom_bodyid[g]] == m.body("link0").id]
         sim.expand("geom_contype")[:, robot] = 0
         sim.expand("geom_conaffinity")[:, robot] = 0
+    return env
+
+
+def probe(mode: str, kind: str, n: int, steps: int, contacts: bool, seed: int = 0) -> dict:
+    env = _env(mode, n, contacts)
+    sim, ctl = env.sim, env.controller
     dt = sim.model.opt.timestep
     peak = {"vel": np.zeros(7), "acc": np.zeros(7), "jerk": np.zeros(7)}
     prev = {"v": None, "a": None}
@@ -79,14 +85,9 @@ def probe(mode: str, kind: str, n: int, steps: int, contacts: bool, seed: int = 
 def substep_profile(mode: str, n: int = 16, steps: int = 120, seed: int = 0) -> None:
     """Where in the control step the free-motion accelerations peak: per substep, the peak and
     the mean |acceleration| / limit of each joint (uniform random actions, robot contacts off)."""
-    env = gym.make_vec("lerobot_grasp/GraspCube-v0", num_envs=n, vectorization_mode="vector_entry_point",
-                       action_mode=mode, autoreset=False, curriculum_level=3)
+    env = _env(mode, n, contacts=False)
     sim, ctl = env.sim, env.controller
-    m = sim.model
-    robot = [g for g in range(m.ngeom) if m.body_rootid[m.geom_bodyid[g]] == m.body("link0").id]
-    sim.expand("geom_contype")[:, robot] = 0
-    sim.expand("geom_conaffinity")[:, robot] = 0
-    dt, rec, prev, spikes = m.opt.timestep, {k: [] for k in range(sim.frame_skip)}, [None], []
+    dt, rec, prev, spikes = sim.model.opt.timestep, {k: [] for k in range(sim.frame_skip)}, [None], []
 
     def step(ids=None):
         for k in range(sim.frame_skip):
