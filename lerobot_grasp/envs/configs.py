@@ -132,6 +132,25 @@ class ManipulationEnvConfig(EnvConfig):
             "max_episode_steps": self.episode_length,
         }
 
+    def make_batched(self, num_envs: int, *, autoreset: bool = False, evaluation: bool = False,
+                     num_threads: int | None = None, render_mode: str | None = None, **task_overrides):
+        """The batched env (``ManipulationVectorEnv``) of this config: the one way every tool builds one.
+
+        ``autoreset``: training's rolling episodes (off: rounds of episodes, as evaluation and
+        recording play them). ``evaluation``: episodes start from scratch (no intermediate-stage
+        starts). ``num_threads``: MuJoCo threads (None: this config's ``num_threads``, else one per
+        core). ``task_overrides``: task-config fields on top of this config's (``curriculum_level``,
+        ``levels``, ``physics_dt``, ...).
+        """
+        from lerobot_grasp.envs.registration import make_vector_env
+
+        kwargs = {**self.gym_kwargs, "render_mode": render_mode, "autoreset": autoreset,
+                  "num_threads": self.num_threads if num_threads is None else num_threads}
+        if evaluation and "intermediate_starts" in kwargs:  # evaluate from scratch, never mid-task
+            kwargs["intermediate_starts"] = False
+        kwargs.update(task_overrides)
+        return make_vector_env(self.gym_id, num_envs=num_envs, **kwargs)
+
     def sim_settings(self) -> dict:
         """LeRobot 0.7's simulator settings (``make_env``, ``--robot.type=sim``, ``lerobot-env-server``)."""
         from lerobot_grasp.envs import sim
