@@ -28,7 +28,7 @@ import numpy as np
 import lerobot_grasp.envs.vector_env as ve
 from lerobot_grasp.envs.scene import HOME_QPOS, ObjectSpec, SceneSpec, build_model
 from lerobot_grasp.envs.tasks.grasp_cube import GraspCubeConfig, GraspCubeTask
-from lerobot_grasp.policies.experts.ik import BatchedIK
+from lerobot_grasp.envs.ik import BatchedIK
 
 SETTINGS = {
     "dt0.005 (before)": {"dt": 0.005},

@@ -16,7 +16,7 @@ from lerobot_grasp.envs.scene import (
     SceneSpec,
     build_model,
 )
-from lerobot_grasp.policies.experts.ik import BatchedIK
+from lerobot_grasp.envs.ik import BatchedIK
 
 
 def dh_fk(q):

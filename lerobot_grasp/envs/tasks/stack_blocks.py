@@ -38,6 +38,7 @@ import numpy as np
 
 from lerobot_grasp.envs import rng
 from lerobot_grasp.envs.engine import BatchedSim
+from lerobot_grasp.envs.ik import BatchedIK
 from lerobot_grasp.envs.robot import PandaController, quat_canonical, yaw_quat
 from lerobot_grasp.envs.scene import FINGER_RANGE, HOME_QPOS, PHYSICS_DT, ObjectSpec, SceneSpec
 from lerobot_grasp.envs.tasks.grasp_cube import SQUEEZE_COS, check_level
@@ -328,8 +329,6 @@ class StackBlocksTask:
     def _arm_for_tcp(self, tcp: np.ndarray) -> np.ndarray:
         """Arm joints that put the TCP at ``tcp`` pointing down at the home yaw (IK)."""
         if self._ik is None:
-            from lerobot_grasp.policies.experts.ik import BatchedIK
-
             self._ik = BatchedIK(iterations=30)
             _, self._home_rot = self._ik.tcp_pose(HOME_QPOS[None])
         q0 = np.tile(HOME_QPOS, (len(tcp), 1))

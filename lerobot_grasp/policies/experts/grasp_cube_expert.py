@@ -15,7 +15,7 @@ import numpy as np
 
 from lerobot_grasp.envs.robot import normalize_joint_pos, orientation_error, rot_z
 from lerobot_grasp.envs.scene import HOME_QPOS
-from lerobot_grasp.policies.experts.ik import BatchedIK
+from lerobot_grasp.envs.ik import BatchedIK
 
 APPROACH, DESCEND, CLOSE, LIFT = 0, 1, 2, 3
 

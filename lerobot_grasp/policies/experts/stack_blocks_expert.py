@@ -21,7 +21,7 @@ import numpy as np
 from lerobot_grasp.envs.robot import MAX_YAW
 from lerobot_grasp.envs.scene import HOME_QPOS, JOINT_LOWER, JOINT_UPPER
 from lerobot_grasp.policies.experts.grasp_cube_expert import cube_yaw, grasp_yaw
-from lerobot_grasp.policies.experts.ik import BatchedIK
+from lerobot_grasp.envs.ik import BatchedIK
 
 # agent_pos layout (PandaController.observe)
 Q, GRIP = slice(0, 7), 14
