@@ -50,7 +50,7 @@ def joint_pos_rollout(path, cfg: AdapterConfig, steps=30, seed=3, t0=T0, camera_
             a = np.concatenate([normalize_joint_pos(target), [np.cos(0.3 * k)]])
             actions.append(a)
             obs, *_ = env.step(a[None])
-            fingers = float(env.controller.gripper_target[0])
+            fingers = float(env.controller.gripper_command[0])
             for topic, rtype, m in command_messages(cfg, env.controller.arm_target[0], fingers, 0.04):
                 w.write(topic, rtype, m, t + 1_000_000)
     if own:

@@ -26,7 +26,7 @@ import numpy as np
 from lerobot_grasp.deploy.adapter import AdapterConfig, TopicConfig
 from lerobot_grasp.deploy.commands import parse_positions
 from lerobot_grasp.deploy.ros2_types import Header, JointState, Point, Pose, PoseStamped, Quaternion, String, ns_to_stamp
-from lerobot_grasp.envs.tasks.grasp_cube import GraspCubeConfig, GraspCubeTask
+from lerobot_grasp.envs.scene import PHYSICS_DT
 from lerobot_grasp.envs.vector_env import ManipulationVectorEnv
 
 EPISODE_TOPIC = "/lerobot_grasp/episode"
@@ -82,14 +82,15 @@ class SimBridge:
 
         from lerobot_grasp.deploy.sources import dds_topic, participant, ros_qos
 
+        from lerobot_grasp.envs.configs import GraspCubeEnv
+
         self.cfg = cfg
-        task_cfg = GraspCubeConfig(action_mode=action_mode, curriculum_level=curriculum_level)
-        if rate_hz * task_cfg.physics_dt > 1.0 + 1e-9:
-            # A robot that publishes faster than the training physics step (a 1 kHz driver): the
-            # bridge simulates at its own period instead (finer, the same contacts; docs/DEPLOY.md).
-            task_cfg = GraspCubeConfig(action_mode=action_mode, curriculum_level=curriculum_level,
-                                       physics_dt=1.0 / rate_hz)
-        self.env = ManipulationVectorEnv(GraspCubeTask, task_cfg, num_envs=1, render_mode=None, num_threads=1, autoreset=False)
+        # A robot that publishes faster than the training physics step (a 1 kHz driver): the
+        # bridge simulates at its own period instead (finer, the same contacts; docs/DEPLOY.md).
+        fine = {"physics_dt": 1.0 / rate_hz} if rate_hz * PHYSICS_DT > 1.0 + 1e-9 else {}
+        env_cfg = GraspCubeEnv(action_mode=action_mode, curriculum_level=curriculum_level, obs_type="state")
+        self.env = env_cfg.make_batched(1, num_threads=1, **fine)
+        task_cfg = self.env.cfg
         physics_dt = task_cfg.physics_dt
         sub = 1.0 / (rate_hz * physics_dt)
         per_step = task_cfg.frame_skip / sub
@@ -152,7 +153,7 @@ class SimBridge:
             # The simulated arm's joint position interface: the setpoint follows the newest command
             # under the Panda's velocity/acceleration limits (as the real arm's would, or abort).
             ctl.track(ctl.arm_target[:1] if arm is None else arm[None],
-                      ctl.gripper_target[:1] if grip is None else np.array([grip]), self.period)
+                      ctl.gripper_command[:1] if grip is None else np.array([grip]), self.period)
         return n
 
     def run_episode(self, seed: int, settle_s: float = 0.3) -> EpisodeResult:

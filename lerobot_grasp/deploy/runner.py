@@ -221,7 +221,7 @@ class DeployRunner:
                 self.ctl.apply(action[None])
                 self._prev_target = self._target
                 self._target = self.ctl.arm_target[0].copy()
-                self._gripper = float(self.ctl.gripper_target[0])
+                self._gripper = float(self.ctl.gripper_command[0])
                 self.last_action = action
                 self.stats.policy_steps += 1
             else:

@@ -10,7 +10,8 @@ from lerobot.envs.configs import EnvConfig
 from lerobot.utils.constants import ACTION, OBS_ENV_STATE, OBS_IMAGES, OBS_STATE
 
 from lerobot_grasp.envs.robot import ACTION_MODES, action_dim, robot_state_dim
-from lerobot_grasp.envs.tasks.grasp_cube import GraspCubeConfig, GraspCubeTask, check_level
+from lerobot_grasp.envs.tasks.base import check_level
+from lerobot_grasp.envs.tasks.grasp_cube import GraspCubeConfig, GraspCubeTask
 from lerobot_grasp.envs.tasks.stack_blocks import StackBlocksConfig, StackBlocksTask
 from lerobot_grasp.envs.vector_env import CAMERAS, OBS_TYPES
 

@@ -1,4 +1,9 @@
-"""gymnasium registration and the factories behind each id."""
+"""The task registry: gymnasium ids and the factories behind them.
+
+Adding a task is one task file (``envs/tasks/``) and one line in :data:`TASKS` (or, outside this
+package, one :func:`register_task` call); the LeRobot ``--env.type`` of a task is a small
+``ManipulationEnvConfig`` subclass (``envs/configs.py``).
+"""
 
 from __future__ import annotations
 
@@ -9,7 +14,7 @@ import gymnasium as gym
 from lerobot_grasp.envs.tasks.grasp_cube import GraspCubeConfig, GraspCubeTask
 from lerobot_grasp.envs.tasks.stack_blocks import StackBlocksConfig, StackBlocksTask
 
-#: gym id -> (task class, task config class)
+#: gym id -> (task class, task config class): one line per task.
 TASKS = {
     "lerobot_grasp/GraspCube-v0": (GraspCubeTask, GraspCubeConfig),
     "lerobot_grasp/StackBlocks-v0": (StackBlocksTask, StackBlocksConfig),
@@ -49,36 +54,20 @@ def make_vector_env(gym_id: str, num_envs: int = 1, **kwargs):
     return ManipulationVectorEnv(task_cls, cfg, num_envs=num_envs, **env_kwargs)
 
 
-def make_grasp_cube_env(**kwargs):
-    return make_env("lerobot_grasp/GraspCube-v0", **kwargs)
-
-
-def make_grasp_cube_vector_env(num_envs: int = 1, **kwargs):
-    return make_vector_env("lerobot_grasp/GraspCube-v0", num_envs=num_envs, **kwargs)
-
-
-def make_stack_blocks_env(**kwargs):
-    return make_env("lerobot_grasp/StackBlocks-v0", **kwargs)
-
-
-def make_stack_blocks_vector_env(num_envs: int = 1, **kwargs):
-    return make_vector_env("lerobot_grasp/StackBlocks-v0", num_envs=num_envs, **kwargs)
+def register_task(gym_id: str, task_cls, task_cfg_cls) -> None:
+    """Add a task to :data:`TASKS` and register its gym id (``gym.make`` / ``gym.make_vec``)."""
+    TASKS[gym_id] = (task_cls, task_cfg_cls)
+    if gym_id not in gym.registry:
+        gym.register(
+            gym_id,
+            entry_point="lerobot_grasp.envs.registration:make_env",
+            vector_entry_point="lerobot_grasp.envs.registration:make_vector_env",
+            kwargs={"gym_id": gym_id},
+            max_episode_steps=task_cfg_cls().max_episode_steps,
+            disable_env_checker=True,
+        )
 
 
 def register_gym_envs() -> None:
-    if "lerobot_grasp/GraspCube-v0" not in gym.registry:
-        gym.register(
-            "lerobot_grasp/GraspCube-v0",
-            entry_point="lerobot_grasp.envs.registration:make_grasp_cube_env",
-            vector_entry_point="lerobot_grasp.envs.registration:make_grasp_cube_vector_env",
-            max_episode_steps=GraspCubeConfig().max_episode_steps,
-            disable_env_checker=True,
-        )
-    if "lerobot_grasp/StackBlocks-v0" not in gym.registry:
-        gym.register(
-            "lerobot_grasp/StackBlocks-v0",
-            entry_point="lerobot_grasp.envs.registration:make_stack_blocks_env",
-            vector_entry_point="lerobot_grasp.envs.registration:make_stack_blocks_vector_env",
-            max_episode_steps=StackBlocksConfig().max_episode_steps,
-            disable_env_checker=True,
-        )
+    for gym_id, (task_cls, task_cfg_cls) in list(TASKS.items()):
+        register_task(gym_id, task_cls, task_cfg_cls)

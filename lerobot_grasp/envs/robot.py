@@ -202,6 +202,14 @@ class PandaController:
         self.sim.act[np.ix_(ids, np.arange(7))] = arm_qpos
         self._write_ctrl(ids)
 
+    @property
+    def gripper_command(self) -> np.ndarray:
+        """The gripper target per finger [m] of every env (N,), read-only: set it with
+        :meth:`set_gripper`, :meth:`hold` or :meth:`track`."""
+        view = self.gripper_target.view()
+        view.flags.writeable = False
+        return view
+
     def set_gripper(self, ids: np.ndarray, finger_opening: np.ndarray) -> None:
         """Command the gripper of envs ``ids`` (per-finger opening [m])."""
         self.gripper_target[ids] = finger_opening

@@ -106,8 +106,6 @@ def make_env(n_envs: int = 1, use_async_envs: bool = False, gym_id: str = "lerob
     """EnvHub's per-env fallback (LeRobot uses :func:`vector_env_fns` when it exists)."""
     import gymnasium as gym
 
-    import lerobot_grasp  # noqa: F401  (gym ids)
-
     kwargs = {k: v for k, v in kwargs.items() if k not in ("num_threads", "preview_envs")}
     cls = gym.vector.AsyncVectorEnv if use_async_envs else gym.vector.SyncVectorEnv
     return cls([partial(gym.make, gym_id, **kwargs) for _ in range(n_envs)])

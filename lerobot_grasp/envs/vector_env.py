@@ -23,7 +23,7 @@ from lerobot_grasp.envs import rng
 from lerobot_grasp.envs.engine import BatchedSim, SimulationError
 from lerobot_grasp.envs.robot import PandaController, robot_state_dim
 from lerobot_grasp.envs.scene import build_model
-from lerobot_grasp.envs.tasks.grasp_cube import check_level
+from lerobot_grasp.envs.tasks.base import check_level
 
 CAMERAS = ("front", "wrist")
 OBS_TYPES = ("state", "pixels_state")
@@ -135,11 +135,7 @@ class ManipulationVectorEnv(VectorEnv):
         self._needs_reset = True
         self._np_random_seed = None
 
-    # ------------------------------------------------------------------ properties LeRobot reads
-    @property
-    def task_name(self) -> str:
-        return type(self.task).__name__.removesuffix("Task")
-
+    # ------------------------------------------------------------------ what LeRobot reads
     def call(self, name: str, *args, **kwargs) -> tuple:
         """gymnasium ``VectorEnv.call``: an attribute or method result per env.
 
@@ -168,8 +164,7 @@ class ManipulationVectorEnv(VectorEnv):
         out = {"sim.state": self.sim.batch.state.copy()}
         for name, values in self.sim._expanded_fields().items():
             out[f"model.{name}"] = values.copy()
-        for owner, names in self._stateful().items():
-            obj = {"env": self, "controller": self.controller, "task": self._task}[owner]
+        for owner, obj, names in self._stateful():
             for name in names:
                 out[f"{owner}.{name}"] = np.array(getattr(obj, name), copy=True)
         return out
@@ -184,8 +179,7 @@ class ManipulationVectorEnv(VectorEnv):
         for key, values in state.items():
             if key.startswith("model."):
                 self.sim.expand(key[len("model."):])[...] = values
-        for owner, names in self._stateful().items():
-            obj = {"env": self, "controller": self.controller, "task": self._task}[owner]
+        for owner, obj, names in self._stateful():
             for name in names:
                 getattr(obj, name)[...] = state[f"{owner}.{name}"]
         if getattr(self._task, "randomize", False):
@@ -193,15 +187,14 @@ class ManipulationVectorEnv(VectorEnv):
         self.sim.forward()
         self._needs_reset = False
 
-    _STATEFUL = {
-        "env": ("keys", "episodes", "elapsed", "levels", "next_levels"),
-        "controller": ("arm_target", "arm_vel", "gripper_target", "yaw_target", "last_action"),
-        "task": ("hold_count", "success", "cube_half"),
-    }
-
-    def _stateful(self) -> dict[str, tuple[str, ...]]:
-        """Arrays saved by :meth:`state_dict`; a task lists its own in ``stateful``."""
-        return {**self._STATEFUL, "task": getattr(self._task, "stateful", self._STATEFUL["task"])}
+    def _stateful(self) -> list[tuple[str, Any, tuple[str, ...]]]:
+        """``(key prefix, owner, attribute names)`` of the arrays :meth:`state_dict` saves; the task
+        lists its own in ``stateful``."""
+        return [
+            ("env", self, ("keys", "episodes", "elapsed", "levels", "next_levels")),
+            ("controller", self.controller, ("arm_target", "arm_vel", "gripper_target", "yaw_target", "last_action")),
+            ("task", self._task, tuple(self._task.stateful)),
+        ]
 
     def observe(self) -> dict:
         """The current observation (as the last ``step``/``reset`` returned it)."""

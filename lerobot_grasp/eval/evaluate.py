@@ -1,14 +1,15 @@
 """Evaluation of any LeRobot policy on a lerobot_grasp task, per curriculum level and under shift.
 
 Runs through LeRobot's own observation preprocessing and the policy's saved processors, on the
-batched env, with held-out seeds (disjoint from training's).  Per condition: the task's metrics
-("ever happened in the episode"; GraspCube: success, grasp, lift, hold; StackBlocks: success =
-stack completion of the level, grasp, lift, stack2, stack3), each with a Wilson 95% interval.
+batched env, with held-out seeds (disjoint from training's).  Per condition: the task's
+``eval_metrics`` ("ever happened in the episode"; GraspCube: success, grasp, lift, hold;
+StackBlocks: success = stack completion of the level, grasp, lift, stack2, stack3), each with a
+Wilson 95% interval.  Suites: ``levels`` (every curriculum level, the task's own tables) and
+``generalization`` (the task's ``eval_shifts``: GraspCube has some, StackBlocks none).
 """
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import math
 from dataclasses import dataclass, field
@@ -17,14 +18,9 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from lerobot_grasp.envs.tasks.grasp_cube import (
-    CurriculumLevel,
-    DomainRandomization,
-    default_levels,
-)
-from lerobot_grasp.envs.vector_env import ManipulationVectorEnv
+from lerobot_grasp.eval import HELDOUT_SEED
 
-HELDOUT_SEED = 20_000_000
+
 def task_metrics(task_cls) -> dict[str, str]:
     """Metric name -> info key of a task (every task declares ``eval_metrics``)."""
     return dict(task_cls.eval_metrics)
@@ -52,35 +48,26 @@ def wilson_interval(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
 
 @dataclass
 class Condition:
+    """One evaluation setting: a curriculum level of a curriculum table, plus task-config overrides."""
+
     name: str
     level: int
-    #: Curriculum table of the condition (GraspCube's by default); None: the task's own default.
-    levels: list[CurriculumLevel] | None = field(default_factory=default_levels)
-    randomization: DomainRandomization | None = None
+    #: Curriculum table of the condition; None: the task's own default.
+    levels: list | None = None
+    #: Task-config fields of the condition (e.g. GraspCube's ``custom_randomization``).
+    overrides: dict = field(default_factory=dict)
     description: str = ""
 
 
-def level_conditions(num_levels: int = 4, task_default_levels: bool = False) -> list[Condition]:
-    extra = {"levels": None} if task_default_levels else {}
-    return [Condition(f"level{lv}", lv, description=f"curriculum level {lv} (training distribution)", **extra)
+def level_conditions(num_levels: int) -> list[Condition]:
+    """Every curriculum level of the task's own table."""
+    return [Condition(f"level{lv}", lv, description=f"curriculum level {lv} (training distribution)")
             for lv in range(num_levels)]
 
 
-def generalization_conditions() -> list[Condition]:
-    """Shifts the policy never saw in training (DR ranges are HELDOUT's, outside TRAIN's)."""
-    wide = default_levels() + [CurriculumLevel(pos_range=0.25, rot_range=3.14, num_distractors=0, pos_range_min=0.2)]
-    return [
-        Condition("positions_outside", 4, levels=wide,
-                  description="cube 0.20-0.25 m from the nominal position on one axis (training: <= 0.20)"),
-        Condition("cube_size_4-6cm", 2, randomization=DomainRandomization((0.04, 0.06), (1.0, 1.0), (1.0, 1.0)),
-                  description="cube edge 4-6 cm (training: 5 cm)"),
-        Condition("mass_x0.5-2", 2, randomization=DomainRandomization((0.05, 0.05), (0.5, 2.0), (1.0, 1.0)),
-                  description="cube mass x0.5-x2"),
-        Condition("friction_x0.5-1.5", 2, randomization=DomainRandomization((0.05, 0.05), (1.0, 1.0), (0.5, 1.5)),
-                  description="cube friction x0.5-x1.5"),
-        Condition("distractors_all_shifts", 3, randomization=DomainRandomization((0.04, 0.06), (0.5, 2.0), (0.5, 1.5)),
-                  description="level 3 clutter with every held-out shift at once"),
-    ]
+def generalization_conditions(task_cls) -> list[Condition]:
+    """The task's shifts it never saw in training (``Task.eval_shifts``; empty: no such suite)."""
+    return [Condition(**shift) for shift in task_cls.eval_shifts()]
 
 
 class LeRobotPolicyRunner:
@@ -133,18 +120,16 @@ class LeRobotPolicyRunner:
 def run_condition(runner: LeRobotPolicyRunner, cond: Condition, n_episodes: int, env_cfg,
                   seed: int = HELDOUT_SEED, num_threads: int | None = None) -> dict:
     """Run ``n_episodes`` held-out episodes of condition ``cond`` in the task behind the LeRobot env
-    config ``env_cfg`` (its task options; level, DR and reset mode come from ``cond``)."""
+    config ``env_cfg`` (its task options; level, curriculum table and domain randomisation come
+    from ``cond``, else the task's defaults; episodes start from scratch)."""
     task_cls, cfg_cls = task_classes(env_cfg)
-    env_kwargs = env_kwargs_from_config(env_cfg)
-    extra = {}
+    defaults = cfg_cls()
+    overrides = {k: getattr(defaults, k) for k in ("levels", "randomization") if k in env_cfg.task_kwargs()}
     if cond.levels is not None:
-        extra["levels"] = cond.levels
-    if cond.randomization is not None:
-        extra["custom_randomization"] = cond.randomization
-    cfg = cfg_cls(**env_kwargs, curriculum_level=cond.level, **extra)
+        overrides["levels"] = cond.levels
+    overrides.update(cond.overrides, curriculum_level=cond.level)
     metrics = task_metrics(task_cls)
-    env = ManipulationVectorEnv(task_cls, cfg, num_envs=n_episodes, render_mode=None, autoreset=False,
-                                num_threads=num_threads)
+    env = env_cfg.make_batched(n_episodes, evaluation=True, num_threads=num_threads, **overrides)
     try:
         obs, _ = env.reset(seed=seed)
         runner.reset()
@@ -211,12 +196,3 @@ def _plot(results: dict, path: Path) -> None:
     fig.savefig(path, dpi=100)
     plt.close(fig)
 
-
-def env_kwargs_from_config(env_cfg) -> dict:
-    """Task-config fields that the LeRobot env config sets (not the level, DR or reset mode:
-    evaluation sets those per condition, and always starts from scratch)."""
-    cfg_cls = task_classes(env_cfg)[1]
-    kw = env_cfg.task_kwargs()
-    for k in ("curriculum_level", "randomization", "intermediate_starts", "levels"):
-        kw.pop(k, None)
-    return {k: v for k, v in kw.items() if k in {f.name for f in dataclasses.fields(cfg_cls)}}

@@ -12,6 +12,7 @@ import sys
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
+from lerobot_grasp.eval import HELDOUT_SEED
 from lerobot_grasp.scripts import ENV_TYPES, arg_value, policy_env_type
 
 #: A default that is not checked against the config (machine- or policy-dependent).
@@ -148,7 +149,7 @@ _tool(Tool(
             POLICY_PATH, POLICY_TYPE, POLICY_DEVICE,
             Opt("suite", "all", "levels | generalization (grasp_cube) | all"),
             Opt("n_episodes", 100, "episodes per condition"),
-            Opt("seed", 20_000_000, "seed of the first episode (held-out seeds)"),
+            Opt("seed", HELDOUT_SEED, "seed of the first episode (held-out seeds)"),
             Opt("output_dir", "outputs/eval", "eval_info.json, report.md, eval.png"),
             Opt("num_threads", None, "MuJoCo threads (None: one per core)"),
         )),

@@ -4,8 +4,9 @@
     lerobot-grasp-eval --policy.type=grasp_expert --suite=all --n_episodes=200
     lerobot-grasp-eval --env.type=stack_blocks --policy.type=stack_expert --suite=levels
 
-For ``stack_blocks`` the rates per level are success (= stack completion of the level's goal),
-grasp, lift, stack2 and stack3; it has a ``levels`` suite only.
+The rates are the task's metrics (``eval_metrics``); for ``stack_blocks`` success (= stack
+completion of the level's goal), grasp, lift, stack2 and stack3.  ``generalization`` is the task's
+shifts (``eval_shifts``): ``stack_blocks`` has none, so a ``levels`` suite only.
 
 Writes ``eval_info.json``, ``report.md`` and ``eval.png`` to ``--output_dir``.
 """
@@ -22,6 +23,7 @@ from lerobot.envs.configs import EnvConfig
 
 import lerobot_grasp.plugin  # noqa: F401
 from lerobot_grasp.envs.configs import GraspCubeEnv
+from lerobot_grasp.eval import HELDOUT_SEED
 from lerobot_grasp.scripts import default_env, run_cli
 
 SUITES = ("levels", "generalization", "all")
@@ -33,7 +35,7 @@ class EvalConfig:
     policy: PreTrainedConfig | None = None
     n_episodes: int = 100
     suite: str = "all"
-    seed: int = 20_000_000
+    seed: int = HELDOUT_SEED
     output_dir: Path = Path("outputs/eval")
     num_threads: int | None = None
 
@@ -65,12 +67,10 @@ def evaluate(cfg: EvalConfig) -> dict:
         task_classes,
         write_report,
     )
-    from lerobot_grasp.envs.tasks.grasp_cube import GraspCubeTask
 
-    task = task_classes(cfg.env)
-    is_grasp_cube = task[0] is GraspCubeTask
-    if cfg.suite == "generalization" and not is_grasp_cube:
-        raise ValueError(f"suite 'generalization' exists for grasp_cube only; use --suite=levels for {cfg.env.type}")
+    shifts = generalization_conditions(task_classes(cfg.env)[0])
+    if cfg.suite == "generalization" and not shifts:
+        raise ValueError(f"{cfg.env.type} has no suite 'generalization' (no eval_shifts); use --suite=levels")
 
     if cfg.policy.pretrained_path:
         runner = LeRobotPolicyRunner.from_pretrained(cfg.policy.pretrained_path, cfg.env, device=cfg.policy.device)
@@ -80,9 +80,9 @@ def evaluate(cfg: EvalConfig) -> dict:
         name = f"policy.type={cfg.policy.type}"
     suites = {}
     if cfg.suite in ("levels", "all"):
-        suites["levels"] = level_conditions(cfg.env.NUM_LEVELS, task_default_levels=not is_grasp_cube)
-    if cfg.suite in ("generalization", "all") and is_grasp_cube:
-        suites["generalization"] = generalization_conditions()
+        suites["levels"] = level_conditions(cfg.env.NUM_LEVELS)
+    if cfg.suite in ("generalization", "all") and shifts:
+        suites["generalization"] = shifts
     results = {"policy": name, "env": cfg.env.type, "action_mode": cfg.env.action_mode,
                "n_episodes": cfg.n_episodes, "seed": cfg.seed, "suites": {}}
     total = sum(len(v) for v in suites.values())

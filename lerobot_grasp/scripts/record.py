@@ -68,7 +68,7 @@ class RecordConfig:
         if "/" not in self.dataset.repo_id or self.dataset.repo_id.count("/") != 1:
             raise ValueError(f"dataset.repo_id must look like 'user/name', got {self.dataset.repo_id!r}")
         if self.levels:
-            from lerobot_grasp.envs.tasks.grasp_cube import check_level
+            from lerobot_grasp.envs.tasks.base import check_level
 
             for lv in self.levels:
                 check_level(lv, self.env.NUM_LEVELS)

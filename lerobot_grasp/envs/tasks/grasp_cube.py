@@ -23,11 +23,10 @@ import numpy as np
 from lerobot_grasp.envs import rng
 from lerobot_grasp.envs.engine import BatchedSim
 from lerobot_grasp.envs.robot import PandaController, quat_canonical, yaw_quat
-from lerobot_grasp.envs.scene import FINGER_RANGE, HOME_QPOS, PHYSICS_DT, ObjectSpec, SceneSpec
+from lerobot_grasp.envs.scene import FINGER_RANGE, HOME_QPOS, ObjectSpec, SceneSpec
+from lerobot_grasp.envs.tasks.base import Task, TaskConfig, squeeze_forces
 
 TASK_DESCRIPTION = "Grasp the red cube and lift it."
-#: A pad's contact force counts as squeezing when within 45 degrees of the closing direction.
-SQUEEZE_COS = 0.7
 
 # ----------------------------------------------------------------------------- configuration
 
@@ -102,17 +101,13 @@ class GraspRewardConfig:
 
 
 @dataclass
-class GraspCubeConfig:
-    control_freq: float = 25.0  # Hz
-    physics_dt: float = PHYSICS_DT  # s (4 physics steps per 25 Hz control step)
-    episode_length_s: float = 5.0
-    action_mode: str = "joint_pos"
-    joint_speed_scale: float = 0.9  # share of the published joint velocity limits (envs/robot.py)
+class GraspCubeConfig(TaskConfig):
+    """GraspCube's options (timing, action mode and level: :class:`TaskConfig`)."""
+
     cube_size: float = 0.05  # edge length [m]
     cube_mass: float = 0.1  # kg
     cube_friction: float = 1.0
     cube_nominal_xy: tuple[float, float] = (0.5, 0.0)
-    curriculum_level: int = 0
     levels: list[CurriculumLevel] = field(default_factory=default_levels)
     randomization: str = "none"  # none | train | heldout
     #: Explicit ranges, overriding the ``randomization`` preset (generalisation suites).
@@ -125,22 +120,10 @@ class GraspCubeConfig:
     max_distractors: int = 5
 
     def validate(self) -> None:
-        from lerobot_grasp.envs.robot import ACTION_MODES
-
-        if self.action_mode not in ACTION_MODES:
-            raise ValueError(f"action_mode must be one of {ACTION_MODES}, got {self.action_mode!r}")
+        super().validate()
         if self.randomization not in RANDOMIZATION_PRESETS:
             raise ValueError(
                 f"randomization must be one of {sorted(RANDOMIZATION_PRESETS)}, got {self.randomization!r}"
-            )
-        check_level(self.curriculum_level, len(self.levels))
-        if self.control_freq <= 0 or self.physics_dt <= 0 or self.episode_length_s <= 0:
-            raise ValueError("control_freq, physics_dt and episode_length_s must be positive")
-        ratio = 1.0 / (self.control_freq * self.physics_dt)
-        if abs(ratio - round(ratio)) > 1e-6:
-            raise ValueError(
-                f"1 / (control_freq * physics_dt) must be an integer (physics steps per control "
-                f"step), got {ratio:.4f}"
             )
         if not 0.02 <= self.cube_size <= 0.07:
             raise ValueError(f"cube_size must be in [0.02, 0.07] m (gripper stroke 0.08 m), got {self.cube_size}")
@@ -151,22 +134,6 @@ class GraspCubeConfig:
                 raise ValueError(f"num_distractors must be in [0, {self.max_distractors}], got {lvl.num_distractors}")
             if lvl.pos_range < 0 or lvl.rot_range < 0:
                 raise ValueError("pos_range and rot_range must be >= 0")
-
-    @property
-    def frame_skip(self) -> int:
-        return int(round(1.0 / (self.control_freq * self.physics_dt)))
-
-    @property
-    def max_episode_steps(self) -> int:
-        return int(round(self.episode_length_s * self.control_freq))
-
-
-def check_level(level, num_levels: int) -> None:
-    arr = np.asarray(level)
-    if arr.dtype.kind not in "iu" or np.any(arr < 0) or np.any(arr >= num_levels):
-        raise ValueError(
-            f"curriculum level must be an integer in [0, {num_levels - 1}], got {level!r}"
-        )
 
 
 def object_observation(pos: np.ndarray, quat: np.ndarray, tcp: np.ndarray) -> np.ndarray:
@@ -188,13 +155,15 @@ _DISTRACTOR_SHAPES = [
 ]
 
 
-class GraspCubeTask:
+class GraspCubeTask(Task):
     """Reset distribution, object observation, reward and success of GraspCube, batch-first."""
 
     description = TASK_DESCRIPTION
     env_state_dim = 10  # cube pos (3), quat (4), cube - TCP (3)
     #: ``lerobot-grasp-eval`` / LeRobot ``info["metrics"]``: name -> info key ("happened in the episode").
     eval_metrics = {"success": "is_success", "grasp": "is_grasped", "lift": "is_lifted", "hold": "is_held"}
+    #: Task arrays that ``ManipulationVectorEnv.state_dict`` saves for exact resume.
+    stateful = ("hold_count", "success", "cube_half")
     #: Names of the ``environment_state`` components (datasets, LeRobot descriptor, ROS 2 adapter).
     env_state_names = (
         ["cube.x", "cube.y", "cube.z", "cube.qw", "cube.qx", "cube.qy", "cube.qz"]
@@ -202,8 +171,7 @@ class GraspCubeTask:
     )
 
     def __init__(self, cfg: GraspCubeConfig) -> None:
-        cfg.validate()
-        self.cfg = cfg
+        super().__init__(cfg)
         self.dr = cfg.custom_randomization or RANDOMIZATION_PRESETS[cfg.randomization]
         #: Curriculum parameters as arrays indexed by level (vectorised resets).
         self.level_table = {
@@ -236,6 +204,26 @@ class GraspCubeTask:
             )
         self.scene = SceneSpec(objects=objects, timestep=cfg.physics_dt)
 
+    @classmethod
+    def eval_shifts(cls) -> list[dict]:
+        """Shifts the policy never saw in training (DR ranges are HELDOUT's, outside TRAIN's)."""
+        wide = default_levels() + [CurriculumLevel(pos_range=0.25, rot_range=3.14, num_distractors=0, pos_range_min=0.2)]
+
+        def dr(size=(0.05, 0.05), mass=(1.0, 1.0), friction=(1.0, 1.0)) -> dict:
+            return {"custom_randomization": DomainRandomization(size, mass, friction)}
+
+        return [
+            dict(name="positions_outside", level=4, levels=wide,
+                 description="cube 0.20-0.25 m from the nominal position on one axis (training: <= 0.20)"),
+            dict(name="cube_size_4-6cm", level=2, overrides=dr(size=(0.04, 0.06)),
+                 description="cube edge 4-6 cm (training: 5 cm)"),
+            dict(name="mass_x0.5-2", level=2, overrides=dr(mass=(0.5, 2.0)), description="cube mass x0.5-x2"),
+            dict(name="friction_x0.5-1.5", level=2, overrides=dr(friction=(0.5, 1.5)),
+                 description="cube friction x0.5-x1.5"),
+            dict(name="distractors_all_shifts", level=3, overrides=dr((0.04, 0.06), (0.5, 2.0), (0.5, 1.5)),
+                 description="level 3 clutter with every held-out shift at once"),
+        ]
+
     @staticmethod
     def _park_pos(k: int) -> tuple[float, float, float]:
         # Parked objects float (gravity compensated, no collisions) under the table.
@@ -243,8 +231,8 @@ class GraspCubeTask:
 
     # ------------------------------------------------------------------ binding to a sim
     def bind(self, sim: BatchedSim, controller: PandaController) -> None:
+        super().bind(sim, controller)
         m = sim.model
-        self.sim, self.ctl = sim, controller
         self.cube_qadr = m.jnt_qposadr[m.joint("cube_joint").id]
         self.cube_dadr = m.jnt_dofadr[m.joint("cube_joint").id]
         self.cube_geom = m.geom("cube").id
@@ -389,12 +377,7 @@ class GraspCubeTask:
         of the closing direction).
         """
         f = self.sim.sensordata[:, self.pad_force_idx].reshape(-1, 2, 3)
-        y_hand = self.ctl.tcp_mat()[:, :, 1]
-        along = np.einsum("npk,nk->np", f, y_hand) * np.array([-1.0, 1.0])
-        norm = np.sqrt(np.einsum("npk,npk->np", f, f))
-        # A squeeze is mostly along the closing axis (friction carrying the cube's weight is
-        # small next to it); a push on the top face is mostly vertical, however the pads slide.
-        return np.where(along >= SQUEEZE_COS * norm, along, 0.0)
+        return squeeze_forces(f, self.ctl.tcp_mat()[:, :, 1])[0]
 
     def evaluate(self) -> tuple[np.ndarray, dict[str, np.ndarray]]:
         """Reward and info arrays for the current state (advances the hold counter)."""

@@ -40,8 +40,8 @@ from lerobot_grasp.envs import rng
 from lerobot_grasp.envs.engine import BatchedSim
 from lerobot_grasp.envs.ik import BatchedIK
 from lerobot_grasp.envs.robot import PandaController, quat_canonical, yaw_quat
-from lerobot_grasp.envs.scene import FINGER_RANGE, HOME_QPOS, PHYSICS_DT, ObjectSpec, SceneSpec
-from lerobot_grasp.envs.tasks.grasp_cube import SQUEEZE_COS, check_level
+from lerobot_grasp.envs.scene import FINGER_RANGE, HOME_QPOS, ObjectSpec, SceneSpec
+from lerobot_grasp.envs.tasks.base import Task, TaskConfig, squeeze_forces
 
 TASK_DESCRIPTION = "Stack the green block on the red block, then the blue block on the green block."
 BLOCKS = ("red", "green", "blue")
@@ -104,19 +104,17 @@ class StackRewardConfig:
 
 
 @dataclass
-class StackBlocksConfig:
-    control_freq: float = 25.0  # Hz
-    physics_dt: float = PHYSICS_DT  # s (4 physics steps per 25 Hz control step)
+class StackBlocksConfig(TaskConfig):
+    """StackBlocks' options (timing, action mode and level: :class:`TaskConfig`)."""
+
     episode_length_s: float = 15.0
     action_mode: str = "ee_delta_pos_yaw"
-    joint_speed_scale: float = 0.9  # share of the published joint velocity limits (envs/robot.py)
     block_size: float = 0.05  # edge length [m]
     block_mass: float = 0.1  # kg
     block_friction: float = 1.0
     #: Slot centres (xy) of the three blocks on the table; each episode assigns blocks to slots
     #: by a random permutation and jitters them by the level's ``pos_range``.
     slots: tuple[tuple[float, float], ...] = ((0.5, -0.16), (0.5, 0.0), (0.5, 0.16))
-    curriculum_level: int = 0
     levels: list[StackLevel] = field(default_factory=default_stack_levels)
     #: Start a fraction of episodes from intermediate stages (training); off for evaluation.
     intermediate_starts: bool = False
@@ -132,18 +130,9 @@ class StackBlocksConfig:
     terminate_on_success: bool = False
 
     def validate(self) -> None:
-        from lerobot_grasp.envs.robot import ACTION_MODES
-
-        if self.action_mode not in ACTION_MODES:
-            raise ValueError(f"action_mode must be one of {ACTION_MODES}, got {self.action_mode!r}")
         if len(self.levels) != 3:
             raise ValueError(f"StackBlocks has exactly 3 curriculum levels (lift 1, stack 2, stack 3), got {len(self.levels)}")
-        check_level(self.curriculum_level, len(self.levels))
-        if self.control_freq <= 0 or self.physics_dt <= 0 or self.episode_length_s <= 0:
-            raise ValueError("control_freq, physics_dt and episode_length_s must be positive")
-        ratio = 1.0 / (self.control_freq * self.physics_dt)
-        if abs(ratio - round(ratio)) > 1e-6:
-            raise ValueError(f"1 / (control_freq * physics_dt) must be an integer, got {ratio:.4f}")
+        super().validate()
         if not 0.03 <= self.block_size <= 0.07:
             raise ValueError(f"block_size must be in [0.03, 0.07] m (gripper stroke 0.08 m), got {self.block_size}")
         if self.block_mass <= 0:
@@ -166,19 +155,11 @@ class StackBlocksConfig:
         if self.success_hold_steps < 1:
             raise ValueError(f"success_hold_steps must be >= 1, got {self.success_hold_steps}")
 
-    @property
-    def frame_skip(self) -> int:
-        return int(round(1.0 / (self.control_freq * self.physics_dt)))
-
-    @property
-    def max_episode_steps(self) -> int:
-        return int(round(self.episode_length_s * self.control_freq))
-
 
 # ----------------------------------------------------------------------------- the task
 
 
-class StackBlocksTask:
+class StackBlocksTask(Task):
     """Reset distribution, observation, staged reward and success of StackBlocks, batch-first."""
 
     description = TASK_DESCRIPTION
@@ -209,8 +190,7 @@ class StackBlocksTask:
     }
 
     def __init__(self, cfg: StackBlocksConfig) -> None:
-        cfg.validate()
-        self.cfg = cfg
+        super().__init__(cfg)
         self.level_table = {
             k: np.array([getattr(lv, k) for lv in cfg.levels])
             for k in ("pos_range", "rot_range", "intermediate_fraction")
@@ -233,8 +213,8 @@ class StackBlocksTask:
 
     # ------------------------------------------------------------------ binding to a sim
     def bind(self, sim: BatchedSim, controller: PandaController) -> None:
+        super().bind(sim, controller)
         m = sim.model
-        self.sim, self.ctl = sim, controller
         self.qadr = np.array([m.jnt_qposadr[m.joint(f"{b}_joint").id] for b in BLOCKS])
         self.dadr = np.array([m.jnt_dofadr[m.joint(f"{b}_joint").id] for b in BLOCKS])
         sensor_adr = {m.sensor(i).name: m.sensor_adr[i] for i in range(m.nsensor)}
@@ -350,10 +330,8 @@ class StackBlocksTask:
     def pad_forces(self) -> tuple[np.ndarray, np.ndarray]:
         """Per block: (N, 3, 2) squeezing force of each pad, and (N, 3) total pad force norm."""
         f = self.sim.sensordata[:, self.pad_force_idx].reshape(-1, 3, 2, 3)
-        y_hand = self.ctl.tcp_mat()[:, :, 1]
-        along = np.einsum("nbpk,nk->nbp", f, y_hand) * np.array([-1.0, 1.0])
-        norm = np.sqrt(np.einsum("nbpk,nbpk->nbp", f, f))
-        squeeze, touch = np.where(along >= SQUEEZE_COS * norm, along, 0.0), norm.sum(axis=2)
+        squeeze, norm = squeeze_forces(f, self.ctl.tcp_mat()[:, :, 1])
+        touch = norm.sum(axis=2)
         if self.fresh.any():
             held = self.fresh_held[self.fresh]
             squeeze[self.fresh] = np.where(held[:, :, None], np.inf, 0.0)
