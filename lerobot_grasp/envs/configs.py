@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 from typing import ClassVar
 
@@ -40,7 +41,7 @@ class ManipulationEnvConfig(EnvConfig):
     obs_type: str | None = None
     #: joint_pos | joint_vel | ee_delta | ee_delta_pos | ee_delta_pos_yaw; unset: the policy's, else the task's.
     action_mode: str | None = None
-    #: Domain-randomisation preset: none | train | heldout.
+    #: Domain-randomisation preset: none | train | heldout (grasp_cube; the others have none).
     randomization: str = "none"
     #: Camera image side for ``obs_type=pixels_state`` [px]; unset: the policy's, else 128.
     image_size: int | None = None
@@ -77,6 +78,11 @@ class ManipulationEnvConfig(EnvConfig):
     def _validate(self) -> None:
         from lerobot_grasp.envs.policy_contract import resolve_from_policy
 
+        if self.randomization != "none" and "randomization" not in self._task_fields():
+            raise ValueError(
+                f"env.randomization={self.randomization!r}: {self.type} has no domain-randomisation presets; "
+                "leave it at 'none'"
+            )
         resolve_from_policy(self)
         check_level(self.curriculum_level, self.NUM_LEVELS)
         if self.episode_length < 1:
@@ -112,15 +118,24 @@ class ManipulationEnvConfig(EnvConfig):
     def package_name(self) -> str:
         return "lerobot_grasp"
 
+    def _task_fields(self) -> set[str]:
+        """Field names of the task config behind this env config."""
+        from lerobot_grasp.envs.registration import TASKS
+
+        return {f.name for f in dataclasses.fields(TASKS[self.gym_id][1])}
+
     def task_kwargs(self) -> dict:
         """Task-config fields set from this env config."""
-        return {
+        kw = {
             "curriculum_level": self.curriculum_level,
             "action_mode": self.action_mode,
             "randomization": self.randomization,
             "control_freq": float(self.fps),
             "episode_length_s": self.episode_length / self.fps,
         }
+        if "randomization" not in self._task_fields():
+            kw.pop("randomization")
+        return kw
 
     @property
     def gym_kwargs(self) -> dict:
@@ -224,18 +239,12 @@ class StackBlocksEnv(ManipulationEnvConfig):
     DEFAULT_ACTION_MODE: ClassVar[str] = "ee_delta_pos_yaw"
 
     def _validate(self) -> None:
-        if self.randomization != "none":
-            raise ValueError(
-                f"env.randomization={self.randomization!r}: stack_blocks has no domain-randomisation presets; "
-                "leave it at 'none'"
-            )
         if self.intermediate_fraction is not None and not 0.0 <= self.intermediate_fraction <= 1.0:
             raise ValueError(f"env.intermediate_fraction must be in [0, 1], got {self.intermediate_fraction}")
         super()._validate()
 
     def task_kwargs(self) -> dict:
         kw = super().task_kwargs()
-        kw.pop("randomization")
         kw["intermediate_starts"] = self.intermediate_starts
         if self.intermediate_fraction is not None:
             from lerobot_grasp.envs.tasks.stack_blocks import default_stack_levels
