@@ -182,7 +182,7 @@ class ManipulationVectorEnv(VectorEnv):
         for owner, obj, names in self._stateful():
             for name in names:
                 getattr(obj, name)[...] = state[f"{owner}.{name}"]
-        if getattr(self._task, "randomize", False):
+        if self._task.randomize:
             self.sim.set_const()  # constants derived from the randomised masses
         self.sim.forward()
         self._needs_reset = False

@@ -123,7 +123,7 @@ def run_condition(runner: LeRobotPolicyRunner, cond: Condition, n_episodes: int,
     config ``env_cfg`` (its task options; level, curriculum table and domain randomisation come
     from ``cond``, else the task's defaults; episodes start from scratch)."""
     task_cls, cfg_cls = task_classes(env_cfg)
-    defaults = cfg_cls()
+    defaults = cfg_cls()  # the env config's curriculum table and DR preset do not apply here
     overrides = {k: getattr(defaults, k) for k in ("levels", "randomization") if k in env_cfg.task_kwargs()}
     if cond.levels is not None:
         overrides["levels"] = cond.levels

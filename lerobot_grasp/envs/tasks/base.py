@@ -107,6 +107,9 @@ class Task:
     #: Task arrays (attributes, ``(N, ...)``) that ``ManipulationVectorEnv.state_dict`` saves for
     #: an exact resume: everything that carries over from one step to the next.
     stateful: ClassVar[tuple[str, ...]] = ()
+    #: True when the task writes per-env model parameters (masses, sizes): restoring a saved state
+    #: then recomputes the constants MuJoCo derives from them.
+    randomize: bool = False
 
     scene: SceneSpec
 
