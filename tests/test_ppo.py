@@ -14,7 +14,7 @@ from safetensors.torch import load_file
 from lerobot_grasp.policies.grasp_ppo.configuration_grasp_ppo import GraspPPOConfig
 from lerobot_grasp.policies.grasp_ppo.modeling_grasp_ppo import ActorCritic, RunningNorm
 from lerobot_grasp.rl.ppo import PPO, TrainingDiverged, gaussian_kl, surrogate_loss, value_loss
-from lerobot_grasp.rl.storage import RolloutStorage, compute_gae
+from lerobot_grasp.rl.storage import compute_gae
 
 BIN = Path(sys.executable).parent
 ROOT = Path(__file__).resolve().parents[1]
@@ -79,16 +79,64 @@ def test_running_norm_matches_numpy(rng):
 
 
 def test_nan_guard_stops_with_a_clear_message():
-    cfg = GraspPPOConfig()
+    cfg = GraspPPOConfig(num_steps_per_env=4)
     model = ActorCritic(5, 2, cfg)
-    ppo = PPO(model, cfg, "cpu")
-    st = RolloutStorage(4, 8, 5, 2, "cpu")
+    ppo = PPO(model, cfg, "cpu", generator=torch.Generator().manual_seed(0))
+    ppo.init_storage(num_envs=8, obs_dim=5, action_dim=2)
+    st = ppo.storage
     for _ in range(4):
         st.add(torch.randn(8, 5), torch.randn(8, 2), torch.zeros(8), torch.zeros(8), torch.full((8,), float("nan")),
                torch.zeros(8), torch.zeros(8, 2), torch.ones(8, 2))
     st.finish(torch.zeros(8), 0.99, 0.95)
     with pytest.raises(TrainingDiverged, match="not finite"):
-        ppo.update(st, torch.Generator().manual_seed(0))
+        ppo.update()
+
+
+def test_process_env_step_scales_rewards_and_bootstraps_time_outs():
+    """act -> process_env_step stores the step; a time-out (truncated, not terminated) gets
+    + gamma * V(final obs), a termination does not; compute_returns fills the returns."""
+    cfg = GraspPPOConfig(num_steps_per_env=1, reward_scale=0.5, gamma=0.9)
+    model = ActorCritic(3, 2, cfg)
+    ppo = PPO(model, cfg, "cpu", generator=torch.Generator().manual_seed(0))
+    ppo.init_storage(num_envs=3, obs_dim=3, action_dim=2)
+    obs, final = torch.randn(3, 3), torch.randn(3, 3)
+    actions = ppo.act(obs)
+    assert actions.shape == (3, 2)
+    # Same generator seed, same model: the same sampled actions (the noise comes from the generator).
+    again = PPO(model, cfg, "cpu", generator=torch.Generator().manual_seed(0))
+    again.init_storage(3, 3, 2)
+    torch.testing.assert_close(again.act(obs), actions, rtol=0, atol=0)
+    rewards = np.array([1.0, 2.0, 3.0])
+    term, trunc = np.array([False, True, False]), np.array([False, True, True])
+    ppo.process_env_step(rewards, term, trunc, final)
+    with torch.no_grad():
+        v_final = model.value(model.normalize(final))
+    expected = torch.tensor(rewards * 0.5, dtype=torch.float32) + 0.9 * v_final * torch.tensor([0.0, 0.0, 1.0])
+    torch.testing.assert_close(ppo.storage.rewards[0], expected)
+    torch.testing.assert_close(ppo.storage.dones[0], torch.tensor([0.0, 1.0, 1.0]))
+    torch.testing.assert_close(ppo.storage.actions[0], actions)
+    ppo.compute_returns(obs)
+    assert torch.isfinite(ppo.storage.returns).all()
+
+
+def test_bc_weight_decays_linearly_and_needs_expert_actions():
+    cfg = GraspPPOConfig(num_steps_per_env=2)
+    model = ActorCritic(3, 2, cfg)
+    ppo = PPO(model, cfg, "cpu", bc_coef=2.0, bc_decay_iterations=4)
+    ppo.init_storage(4, 3, 2, expert_actions=True)
+    assert [ppo.bc_weight(i) for i in (0, 2, 4, 9)] == [2.0, 1.0, 0.0, 0.0]
+    ppo.init_storage(4, 3, 2, expert_actions=False)  # no expert: no BC term, whatever the coefficient
+    assert ppo.bc_weight(0) == 0.0
+
+
+def test_runner_config_rejects_bad_loop_values():
+    from lerobot_grasp.rl.config import RunnerConfig
+
+    RunnerConfig().validate()
+    for kwargs, message in [({"log_freq": 0}, "log_freq must be >= 1"), ({"save_freq": 0}, "save_freq must be >= 1"),
+                            ({"expert": "stack_expert"}, "bc_coef is 0"), ({"target_success": 1.5}, "target_success")]:
+        with pytest.raises(ValueError, match=message):
+            RunnerConfig(**kwargs).validate()
 
 
 @pytest.mark.parametrize(

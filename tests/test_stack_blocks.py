@@ -298,7 +298,7 @@ def test_ppo_with_expert_bc_resumes_exactly_and_evaluates(tmp_path):
 def test_shipped_training_configs_parse(name, monkeypatch):
     import draccus
 
-    from lerobot_grasp.scripts.train import TrainPPOConfig, _make_env
+    from lerobot_grasp.scripts.train import TrainPPOConfig
 
     path = Path(__file__).resolve().parents[1] / "configs" / name
     monkeypatch.setattr(sys, "argv", ["lerobot-grasp-train", f"--config_path={path}"])
@@ -307,7 +307,7 @@ def test_shipped_training_configs_parse(name, monkeypatch):
     assert cfg.env.type == "stack_blocks" and cfg.env.intermediate_starts and cfg.expert == "stack_expert"
     assert cfg.bc_coef > 0 and cfg.policy.schedule == "fixed"
     cfg.eval_episodes = 2
-    env = _make_env(cfg, 2, autoreset=False, evaluation=True)
+    env = cfg.env.make_batched(2, evaluation=True, num_threads=cfg.num_threads)
     assert env.unwrapped.cfg.intermediate_starts is False  # the trainer evaluates from scratch
     env.close()
 

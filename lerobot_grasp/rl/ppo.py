@@ -1,13 +1,19 @@
-"""The PPO update (clipped surrogate, clipped value loss, entropy bonus, adaptive KL lr).
+"""PPO, rsl_rl-shaped: ``act`` -> ``process_env_step`` (per env step), ``compute_returns``, ``update``.
 
-Written to be read top to bottom, CleanRL-style; the rsl_rl details are the same: exact Gaussian
-KL between the rollout and current policies drives the learning rate (x/÷ 1.5 around
-``desired_kl``), advantages are normalised per minibatch, gradients are clipped by norm and, when
-distributed, averaged across ranks (the KL too) so every rank takes the same step.
+The algorithm owns the rollout storage, the optimiser and every loss knob: the PPO ones come from
+the policy config (``GraspPPOConfig``, saved in ``config.json``), the auxiliary behaviour-cloning
+weight and its decay (``bc_coef``, ``bc_decay_iterations``) from the trainer's command line.
+
+The update is written to be read top to bottom, CleanRL-style; the rsl_rl details are the same:
+exact Gaussian KL between the rollout and current policies drives the learning rate (x/÷ 1.5
+around ``desired_kl``), advantages are normalised per minibatch, gradients are clipped by norm and,
+when distributed, averaged across ranks (the KL and the observation statistics too) so every rank
+takes the same step.
 """
 
 from __future__ import annotations
 
+import numpy as np
 import torch
 import torch.distributed as dist
 from torch import Tensor
@@ -44,6 +50,12 @@ def _distributed() -> bool:
     return dist.is_available() and dist.is_initialized() and dist.get_world_size() > 1
 
 
+def all_reduce_sum(t: Tensor) -> Tensor:
+    if _distributed():
+        dist.all_reduce(t, op=dist.ReduceOp.SUM)
+    return t
+
+
 def _all_reduce_mean(t: Tensor) -> Tensor:
     if _distributed():
         dist.all_reduce(t, op=dist.ReduceOp.SUM)
@@ -52,22 +64,88 @@ def _all_reduce_mean(t: Tensor) -> Tensor:
 
 
 class PPO:
-    def __init__(self, model: ActorCritic, cfg: GraspPPOConfig, device) -> None:
+    """``generator`` draws the action noise and the minibatch order (the runner's, saved with
+    its checkpoints); ``bc_coef > 0`` adds ``bc_coef * |mean action - expert action|^2`` to the
+    loss (the expert's actions on the rollout's own states, DAgger-style; stored only when
+    ``init_storage(expert_actions=True)``), decayed linearly to 0 over ``bc_decay_iterations``
+    (0: constant)."""
+
+    def __init__(self, model: ActorCritic, cfg: GraspPPOConfig, device, generator: torch.Generator | None = None,
+                 bc_coef: float = 0.0, bc_decay_iterations: int = 0) -> None:
         self.model, self.cfg, self.device = model, cfg, device
+        self.generator = generator if generator is not None else torch.Generator()
+        self.bc_coef, self.bc_decay_iterations = float(bc_coef), int(bc_decay_iterations)
         self.learning_rate = cfg.learning_rate
         self.optimizer = torch.optim.Adam(model.parameters(), lr=self.learning_rate)
+        self.storage: RolloutStorage | None = None
+        self.transition: dict = {}
 
-    def update(self, storage: RolloutStorage, generator: torch.Generator, bc_coef: float = 0.0) -> dict[str, float]:
-        """One PPO update; ``bc_coef > 0`` adds ``bc_coef * |mean action - expert action|^2``
-        (the expert's actions on the rollout's own states, DAgger-style; see the trainer's
-        ``expert`` option)."""
-        cfg = self.cfg
+    def init_storage(self, num_envs: int, obs_dim: int, action_dim: int, expert_actions: bool = False) -> None:
+        self.storage = RolloutStorage(self.cfg.num_steps_per_env, num_envs, obs_dim, action_dim, self.device,
+                                      expert_actions=expert_actions)
+
+    def bc_weight(self, iteration: int) -> float:
+        """Weight of the auxiliary BC term at ``iteration`` (0 without expert actions)."""
+        if self.storage is None or self.storage.expert_actions is None:
+            return 0.0
+        coef, decay = self.bc_coef, self.bc_decay_iterations
+        if decay > 0:
+            coef *= max(0.0, 1.0 - iteration / decay)
+        return coef
+
+    # ------------------------------------------------------------------ rollout
+    @torch.inference_mode()
+    def act(self, obs: Tensor, expert_actions: Tensor | None = None) -> Tensor:
+        """Sampled actions for flat observations ``obs`` (unclipped); folds ``obs`` into the
+        observation statistics first and keeps what the storage needs for ``process_env_step``."""
+        model = self.model
+        if self.cfg.obs_normalization:
+            model.obs_norm.update(obs, reduce=all_reduce_sum if _distributed() else None)
+        nobs = model.normalize(obs)
+        pi = model.distribution(nobs)
+        noise = torch.randn(pi.mean.shape, generator=self.generator).to(self.device)
+        actions = pi.mean + pi.stddev * noise
+        log_prob = pi.log_prob(actions).sum(-1)
+        value = model.value(nobs)
+        self.transition = {"obs": obs, "actions": actions, "log_probs": log_prob, "values": value,
+                           "mu": pi.mean, "sigma": pi.stddev, "expert_actions": expert_actions}
+        return actions
+
+    @torch.inference_mode()
+    def process_env_step(self, rewards: np.ndarray, terminated: np.ndarray, truncated: np.ndarray,
+                         final_obs: Tensor | None = None) -> None:
+        """Store the step ``act`` started: rewards times ``reward_scale``; on time-outs
+        (``truncated & ~terminated``) the reward gets ``+ gamma * V(final_obs)`` (``final_obs``:
+        the flat last observations of the episodes that ended, needed when any is truncated),
+        so time limits are not terminal states."""
+        cfg, model = self.cfg, self.model
+        r = torch.from_numpy(rewards * cfg.reward_scale).to(self.device, torch.float32)
+        done = terminated | truncated
+        if truncated.any():  # time-out bootstrapping: the episode did not really end
+            v_final = model.value(model.normalize(final_obs))
+            r = r + cfg.gamma * v_final * torch.from_numpy(truncated & ~terminated).to(self.device, torch.float32)
+        t = self.transition
+        self.storage.add(t["obs"], t["actions"], t["log_probs"], t["values"], r,
+                         torch.from_numpy(done).to(self.device, torch.float32), t["mu"], t["sigma"],
+                         expert_actions=t["expert_actions"])
+        self.transition = {}
+
+    @torch.inference_mode()
+    def compute_returns(self, last_obs: Tensor) -> None:
+        """GAE over the full storage, bootstrapped from the value of ``last_obs``."""
+        last_value = self.model.value(self.model.normalize(last_obs))
+        self.storage.finish(last_value, self.cfg.gamma, self.cfg.lam)
+
+    # ------------------------------------------------------------------ update
+    def update(self, iteration: int = 0) -> dict[str, float]:
+        """One PPO update on the storage (``iteration`` sets the BC weight's decay)."""
+        cfg, storage, bc_coef = self.cfg, self.storage, self.bc_weight(iteration)
         stats = {"value_loss": 0.0, "surrogate_loss": 0.0, "entropy": 0.0, "kl": 0.0, "bounds_loss": 0.0}
         if bc_coef > 0:
             stats["bc_loss"] = 0.0
         n_updates = 0
         for _ in range(cfg.num_learning_epochs):
-            for mb in storage.minibatches(cfg.num_mini_batches, generator):
+            for mb in storage.minibatches(cfg.num_mini_batches, self.generator):
                 nobs = self.model.normalize(mb["obs"])
                 pi = self.model.distribution(nobs)
                 log_prob = pi.log_prob(mb["actions"]).sum(-1)
@@ -125,6 +203,26 @@ class PPO:
         stats["learning_rate"] = self.learning_rate
         stats["action_std"] = float(torch.exp(self.model.log_std.detach()).mean())
         return stats
+
+    def state_dict(self) -> tuple[dict[str, Tensor], dict]:
+        """The optimiser as flat tensors (``<param id>.<name>``, for safetensors) and its JSON part
+        (learning rate, param groups): what a resumed run needs to continue bit-for-bit."""
+        opt = self.optimizer.state_dict()
+        tensors = {}
+        for pid, st in opt["state"].items():
+            for k, v in st.items():
+                tensors[f"{pid}.{k}"] = v if torch.is_tensor(v) else torch.tensor(v)
+        return tensors, {"learning_rate": self.learning_rate, "param_groups": opt["param_groups"]}
+
+    def load_state_dict(self, tensors: dict[str, Tensor], meta: dict) -> None:
+        self.learning_rate = meta["learning_rate"]
+        state: dict = {}
+        for key, v in tensors.items():
+            pid, name = key.split(".", 1)
+            state.setdefault(int(pid), {})[name] = v.to(self.device) if name != "step" else v
+        self.optimizer.load_state_dict({"state": state, "param_groups": meta["param_groups"]})
+        for g in self.optimizer.param_groups:
+            g["lr"] = self.learning_rate
 
     def check_finite(self) -> None:
         for name, p in self.model.named_parameters():

@@ -1,4 +1,10 @@
-"""The PPO runner: rollouts on the batched env, updates, curriculum, logging, checkpoints.
+"""The PPO runner: rollouts on the batched env, updates, curriculum, evaluation, logging,
+checkpoints, and ``learn()``: the whole training loop (rsl_rl's ``OnPolicyRunner``).
+
+``learn()`` runs iterations until ``max_iterations``, the ``max_minutes`` budget or an in-training
+evaluation reaching ``target_success``; it evaluates every ``eval_freq`` iterations at the last
+curriculum level, keeps ``checkpoints/best`` on the best evaluation, writes checkpoints, TensorBoard
+scalars, the progress bar, log lines, ``learning_curve.png`` and, at the end, ``train_summary.json``.
 
 Checkpoints follow lerobot-train's layout::
 
@@ -22,6 +28,7 @@ import logging
 import math
 import os
 import shutil
+import statistics
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -33,8 +40,8 @@ from safetensors.numpy import load_file as load_np, save as save_np_bytes
 from safetensors.torch import load_file as load_pt, save_file as save_pt
 
 from lerobot_grasp.envs.curriculum import SuccessCurriculum
+from lerobot_grasp.rl.config import RunnerConfig
 from lerobot_grasp.rl.ppo import PPO, TrainingDiverged
-from lerobot_grasp.rl.storage import RolloutStorage
 
 log = logging.getLogger("lerobot_grasp.train")
 
@@ -59,12 +66,6 @@ def init_distributed(device: str, backend: str | None = None) -> DistInfo:
     if not dist.is_initialized():
         dist.init_process_group(backend=backend or ("nccl" if device.startswith("cuda") else "gloo"))
     return DistInfo(dist.get_rank(), dist.get_world_size(), int(os.environ.get("LOCAL_RANK", "0")))
-
-
-def all_reduce_sum(t: torch.Tensor) -> torch.Tensor:
-    if dist.is_initialized() and dist.get_world_size() > 1:
-        dist.all_reduce(t, op=dist.ReduceOp.SUM)
-    return t
 
 
 # ----------------------------------------------------------------------------- experts
@@ -100,7 +101,7 @@ class IterationLog:
 
 
 class PPORunner:
-    def __init__(self, cfg, env, policy, eval_env=None, dist_info: DistInfo | None = None) -> None:
+    def __init__(self, cfg: RunnerConfig, env, policy, eval_env=None, dist_info: DistInfo | None = None) -> None:
         self.cfg = cfg
         self.env = env
         self.eval_env = eval_env
@@ -109,17 +110,18 @@ class PPORunner:
         self.device = torch.device(policy.config.device)
         self.model = policy.model
         pcfg = policy.config
-        self.ppo = PPO(self.model, pcfg, self.device)
         self.num_envs = env.num_envs
         obs_dim = sum(pcfg.input_features[k].shape[0] for k in pcfg.observation_keys)
         #: Scripted teacher for the auxiliary BC term (``cfg.expert``), queried on every state.
-        self.expert = make_expert(cfg.expert) if getattr(cfg, "expert", None) else None
+        self.expert = make_expert(cfg.expert) if cfg.expert else None
         self.agent_dim = pcfg.input_features[pcfg.observation_keys[0]].shape[0]
-        self.storage = RolloutStorage(pcfg.num_steps_per_env, self.num_envs, obs_dim, policy.action_dim, self.device,
-                                      expert_actions=self.expert is not None)
         self.curriculum = SuccessCurriculum(cfg.curriculum, len(env.cfg.levels))
         self.np_rng = np.random.default_rng(cfg.seed + 7919 * self.dist.rank)
+        #: Action noise and minibatch order (PPO draws from it; saved with every checkpoint).
         self.torch_gen = torch.Generator().manual_seed(cfg.seed + 104729 * self.dist.rank)
+        self.ppo = PPO(self.model, pcfg, self.device, generator=self.torch_gen, bc_coef=cfg.bc_coef,
+                       bc_decay_iterations=cfg.bc_decay_iterations)
+        self.ppo.init_storage(self.num_envs, obs_dim, policy.action_dim, expert_actions=self.expert is not None)
         self.iteration = 0
         self.env_steps = 0
         self.wall_s = 0.0
@@ -131,6 +133,7 @@ class PPORunner:
         self.best_iteration: int | None = None
         self.reached_target_at: dict | None = None
         self.obs = None
+        self._sync_parameters()
 
     # ------------------------------------------------------------------ helpers
     def _flat(self, obs: dict) -> torch.Tensor:
@@ -151,17 +154,8 @@ class PPORunner:
             )
         return torch.as_tensor(a, dtype=torch.float32, device=self.device)
 
-    def bc_coef(self) -> float:
-        """Weight of the auxiliary BC term now: ``bc_coef``, decayed linearly to 0 over
-        ``bc_decay_iterations`` iterations (0: constant)."""
-        if self.expert is None:
-            return 0.0
-        coef, decay = float(self.cfg.bc_coef), int(self.cfg.bc_decay_iterations)
-        if decay > 0:
-            coef *= max(0.0, 1.0 - self.iteration / decay)
-        return coef
-
     def _sync_parameters(self) -> None:
+        """Every rank starts from rank 0's parameters and observation statistics."""
         if self.dist.world_size > 1:
             for t in list(self.model.parameters()) + list(self.model.buffers()):
                 dist.broadcast(t.data, src=0)
@@ -169,29 +163,22 @@ class PPORunner:
     # ------------------------------------------------------------------ rollout
     @torch.inference_mode()
     def rollout(self) -> dict:
-        cfg, pcfg, model = self.cfg, self.policy.config, self.model
+        """``num_steps_per_env`` steps of every env into PPO's storage, then the returns; the
+        episodes that finished meanwhile (success, level, return, length, phases)."""
+        pcfg = self.policy.config
         finished = {"success": [], "level": [], "return": [], "length": [], "grasped": [], "lifted": []}
         if self.obs is None:
             self.env.set_curriculum_level(self.curriculum.sample_levels(self.num_envs, self.np_rng))
-            obs, _ = self.env.reset(seed=cfg.seed + self.dist.rank * self.num_envs)
+            obs, _ = self.env.reset(seed=self.cfg.seed + self.dist.rank * self.num_envs)
             # Randomised initial episode lengths (as rsl_rl): envs finish at different steps, so
             # every iteration sees finished episodes and the batch is not in lock-step.
             self.env.elapsed[:] = self.np_rng.integers(0, self.env._max_episode_steps, size=self.num_envs)
             self.obs = self._flat(obs)
             self.phase_flags = np.zeros((self.num_envs, 2), dtype=bool)
-        reduce = all_reduce_sum if self.dist.world_size > 1 else None
         step_reward_sum = 0.0
         for _ in range(pcfg.num_steps_per_env):
             obs = self.obs
-            if pcfg.obs_normalization:
-                model.obs_norm.update(obs, reduce=reduce)
-            nobs = model.normalize(obs)
-            pi = model.distribution(nobs)
-            noise = torch.randn(pi.mean.shape, generator=self.torch_gen).to(self.device)
-            actions = pi.mean + pi.stddev * noise
-            log_prob = pi.log_prob(actions).sum(-1)
-            value = model.value(nobs)
-            expert_actions = self.expert_actions(obs) if self.expert is not None else None
+            actions = self.ppo.act(obs, self.expert_actions(obs) if self.expert is not None else None)
             next_obs, reward, term, trunc, info = self.env.step(actions.clamp(-1.0, 1.0).cpu().numpy())
             reward = np.asarray(reward, dtype=np.float64)
             self.ep_return += reward
@@ -199,14 +186,8 @@ class PPORunner:
             self.ep_len += 1
             self.phase_flags[:, 0] |= info["is_grasped"]
             self.phase_flags[:, 1] |= info["is_lifted"]
-            r = torch.from_numpy(reward * pcfg.reward_scale).to(self.device, torch.float32)
+            self.ppo.process_env_step(reward, term, trunc, self._flat(info["final_obs"]) if trunc.any() else None)
             done = term | trunc
-            if trunc.any():  # time-out bootstrapping: the episode did not really end
-                final = self._flat(info["final_obs"])
-                v_final = model.value(model.normalize(final))
-                r = r + pcfg.gamma * v_final * torch.from_numpy(trunc & ~term).to(self.device, torch.float32)
-            self.storage.add(obs, actions, log_prob, value, r, torch.from_numpy(done).to(self.device, torch.float32),
-                             pi.mean, pi.stddev, expert_actions=expert_actions)
             if done.any():
                 fi = info["final_info"]
                 finished["success"].append(fi["is_success"][done])
@@ -221,8 +202,7 @@ class PPORunner:
             self.obs = self._flat(next_obs)
         finished_out = {k: (np.concatenate(v) if v else np.zeros(0)) for k, v in finished.items()}
         finished_out["step_reward"] = step_reward_sum / (pcfg.num_steps_per_env * self.num_envs)
-        last_value = model.value(model.normalize(self.obs))
-        self.storage.finish(last_value, pcfg.gamma, pcfg.lam)
+        self.ppo.compute_returns(self.obs)
         self.env_steps += pcfg.num_steps_per_env * self.num_envs * self.dist.world_size
         return finished_out
 
@@ -231,17 +211,12 @@ class PPORunner:
         t0 = time.perf_counter()
         fin = self.rollout()
         t1 = time.perf_counter()
-        stats = self.ppo.update(self.storage, self.torch_gen, bc_coef=self.bc_coef())
+        stats = self.ppo.update(self.iteration)
         if self.dist.world_size > 1:
             self.check_ranks_in_sync()
         t2 = time.perf_counter()
-        # Curriculum statistics summed over ranks, so every rank takes the same decision.
         level = self.curriculum.level
-        at = fin["level"] == level
-        counts = torch.tensor([float(at.sum()), float(fin["success"][at].sum())], dtype=torch.float64)
-        all_reduce_sum(counts)
-        self.curriculum.episodes += int(counts[0])
-        self.curriculum.successes += int(counts[1])
+        self._record_curriculum(fin["level"], fin["success"])
         rate_at_level = self.curriculum.success_rate()
         promoted = self.curriculum.update()
         self.env.set_curriculum_level(self.curriculum.sample_levels(self.num_envs, self.np_rng))
@@ -253,7 +228,7 @@ class PPORunner:
             episodes=int(len(fin["success"])),
             mean_return=float(fin["return"].mean()) if len(fin["return"]) else float("nan"),
             success_rate=float(fin["success"].mean()) if len(fin["success"]) else float("nan"),
-            success_rate_at_level=rate_at_level, promoted=bool(promoted), bc_coef=self.bc_coef(),
+            success_rate_at_level=rate_at_level, promoted=bool(promoted), bc_coef=self.ppo.bc_weight(self.iteration),
             mean_step_reward=fin["step_reward"],
         )
         for lv in range(len(self.env.cfg.levels)):
@@ -263,6 +238,15 @@ class PPORunner:
                 stats[f"grasp_level{lv}"] = float(fin["grasped"][sel].mean())
                 stats[f"lift_level{lv}"] = float(fin["lifted"][sel].mean())
         return IterationLog(self.iteration, self.env_steps, self.wall_s, level, stats)
+
+    def _record_curriculum(self, levels: np.ndarray, successes: np.ndarray) -> None:
+        """The finished episodes of every rank into the curriculum, so every rank takes the same decision."""
+        if self.dist.world_size > 1:
+            gathered: list = [None] * self.dist.world_size
+            dist.all_gather_object(gathered, (levels, successes))
+            levels = np.concatenate([lv for lv, _ in gathered])
+            successes = np.concatenate([s for _, s in gathered])
+        self.curriculum.record(levels, successes)
 
     def check_ranks_in_sync(self) -> None:
         """Every rank must hold identical parameters and observation statistics after an update."""
@@ -301,6 +285,98 @@ class PPORunner:
             if done.all():
                 break
         return float(success.mean())
+
+    # ------------------------------------------------------------------ the training loop
+    def learn(self, output_dir: Path, train_config_json: str, processors) -> str:
+        """Train until ``max_iterations``, the ``max_minutes`` budget or ``target_success``; returns
+        why it stopped (``max_iterations`` | ``target_success`` | ``max_minutes``).
+
+        Evaluates every ``eval_freq`` iterations at the last curriculum level (rank 0, with an
+        ``eval_env``; the time is not training time), checkpoints every ``save_freq`` iterations, at
+        a new best evaluation (``checkpoints/best``) and when it stops; ``train_config_json`` and
+        ``processors`` go into every ``pretrained_model``.
+        """
+        from lerobot_grasp.rl.plots import plot_learning_curve
+
+        cfg, out, main = self.cfg, Path(output_dir), self.dist.is_main
+        out.mkdir(parents=True, exist_ok=True)
+        writer = bar = None
+        if main:
+            from torch.utils.tensorboard import SummaryWriter
+
+            writer = SummaryWriter(str(out / "tensorboard"))
+            if cfg.progress_bar:
+                from tqdm.auto import tqdm
+
+                bar = tqdm(total=cfg.max_iterations, initial=self.iteration, desc="PPO", unit="it", dynamic_ncols=True)
+        budget_s = cfg.max_minutes * 60 if cfg.max_minutes else math.inf
+        start_wall = self.wall_s
+        stop_reason = "max_iterations"
+        try:
+            while self.iteration < cfg.max_iterations:
+                it = self.iterate()
+                new_best = False
+                final_level = self.curriculum.level == len(self.env.cfg.levels) - 1
+                if self.eval_env is not None and final_level and cfg.eval_freq and it.iteration % cfg.eval_freq == 0:
+                    it.stats["eval_success"] = self.evaluate()
+                    new_best = self.best_eval is None or it.stats["eval_success"] > self.best_eval
+                    self.best_eval = max(self.best_eval or 0.0, it.stats["eval_success"])
+                    if cfg.target_success and it.stats["eval_success"] >= cfg.target_success and self.reached_target_at is None:
+                        self.reached_target_at = {"iteration": it.iteration, "env_steps": it.env_steps, "wall_s": it.wall_s}
+                self.history.append({"iteration": it.iteration, "env_steps": it.env_steps, "wall_s": it.wall_s,
+                                     "curriculum_level": it.curriculum_level, **it.stats})
+                if main:
+                    self._log(it, writer, bar)
+                done_target = self.reached_target_at is not None
+                over_budget = (self.wall_s - start_wall) >= budget_s
+                if new_best or it.iteration % cfg.save_freq == 0 or done_target or over_budget or it.iteration == cfg.max_iterations:
+                    saved = self.save_checkpoint(out, train_config_json, processors)
+                    if new_best:  # checkpoints/best: the best deterministic evaluation so far
+                        self.mark_best(out, saved)
+                        self.best_iteration = it.iteration
+                    if main:
+                        plot_learning_curve(self.history, out / "learning_curve.png")
+                if done_target:
+                    stop_reason = "target_success"
+                    break
+                if over_budget:
+                    stop_reason = "max_minutes"
+                    break
+        finally:
+            if bar is not None:
+                bar.close()
+            if writer is not None:
+                writer.close()
+        if main:
+            summary = self.summary(out, stop_reason)
+            (out / "train_summary.json").write_text(json.dumps(summary, indent=1))
+            log.info("training stopped (%s): %s", stop_reason, summary)
+        return stop_reason
+
+    def _log(self, it: IterationLog, writer, bar) -> None:
+        """TensorBoard scalars, the progress bar and, every ``log_freq`` iterations or after an
+        evaluation, a log line (rank 0)."""
+        for k, v in it.stats.items():
+            if isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v):
+                writer.add_scalar(f"train/{k}", v, it.env_steps)
+        writer.add_scalar("train/curriculum_level", it.curriculum_level, it.env_steps)
+        if bar is not None:
+            bar.update(1)
+            bar.set_postfix_str(format_stats(it))
+        if it.iteration % self.cfg.log_freq == 0 or "eval_success" in it.stats:
+            extra = f" | eval {it.stats['eval_success']:.2f}" if "eval_success" in it.stats else ""
+            log.info("%s%s", format_stats(it), extra)
+
+    def summary(self, output_dir: Path, stop_reason: str) -> dict:
+        """What ``train_summary.json`` holds."""
+        best = Path(output_dir) / "checkpoints" / "best"
+        return {"stop_reason": stop_reason, "iterations": self.iteration, "env_steps": self.env_steps,
+                "train_wall_s": self.wall_s, "final_curriculum_level": self.curriculum.level,
+                "best_eval_success": self.best_eval, "best_iteration": self.best_iteration,
+                "best_checkpoint": str(best.resolve()) if best.exists() else None,
+                "reached_target_at": self.reached_target_at,
+                "median_rollout_s": _median(self.history, "rollout_s"),
+                "median_update_s": _median(self.history, "update_s"), "versions": _versions()}
 
     # ------------------------------------------------------------------ checkpoints
     def save_checkpoint(self, output_dir: Path, train_config_json: str, processors) -> Path:
@@ -355,16 +431,12 @@ class PPORunner:
         d.mkdir(parents=True, exist_ok=True)
         for r, blob in enumerate(gathered):
             (d / f"rank{r}_state.safetensors").write_bytes(blob)
-        opt = self.ppo.optimizer.state_dict()
-        tensors = {}
-        for pid, st in opt["state"].items():
-            for k, v in st.items():
-                tensors[f"{pid}.{k}"] = v if torch.is_tensor(v) else torch.tensor(v)
+        tensors, ppo_meta = self.ppo.state_dict()
         save_pt(tensors, str(d / "optimizer_state.safetensors"))
         meta = {
             "iteration": self.iteration, "env_steps": self.env_steps, "wall_s": self.wall_s,
-            "learning_rate": self.ppo.learning_rate, "curriculum": self.curriculum.state_dict(),
-            "param_groups": opt["param_groups"], "world_size": self.dist.world_size,
+            "learning_rate": ppo_meta["learning_rate"], "curriculum": self.curriculum.state_dict(),
+            "param_groups": ppo_meta["param_groups"], "world_size": self.dist.world_size,
             "best_eval": self.best_eval, "best_iteration": self.best_iteration, "reached_target_at": self.reached_target_at,
             "history": self.history,
         }
@@ -389,19 +461,11 @@ class PPORunner:
             raise ValueError(f"checkpoint {ckpt} does not match the policy: missing {missing}, unexpected {unexpected}")
         meta = json.loads((d / "trainer_state.json").read_text())
         self.iteration, self.env_steps, self.wall_s = meta["iteration"], meta["env_steps"], meta["wall_s"]
-        self.ppo.learning_rate = meta["learning_rate"]
         self.curriculum.load_state_dict(meta["curriculum"])
         self.best_eval, self.reached_target_at = meta.get("best_eval"), meta.get("reached_target_at")
         self.best_iteration = meta.get("best_iteration")
         self.history = meta.get("history", [])
-        tensors = load_pt(str(d / "optimizer_state.safetensors"))
-        state: dict = {}
-        for key, v in tensors.items():
-            pid, name = key.split(".", 1)
-            state.setdefault(int(pid), {})[name] = v.to(self.device) if name != "step" else v
-        self.ppo.optimizer.load_state_dict({"state": state, "param_groups": meta["param_groups"]})
-        for g in self.ppo.optimizer.param_groups:
-            g["lr"] = self.ppo.learning_rate
+        self.ppo.load_state_dict(load_pt(str(d / "optimizer_state.safetensors")), meta)
         rank_file = d / f"rank{self.dist.rank}_state.safetensors"
         if meta["world_size"] == self.dist.world_size and rank_file.exists():
             st = load_np(str(rank_file))
@@ -428,3 +492,21 @@ def format_stats(it: IterationLog) -> str:
     parts.append(f"ret {s.get('mean_return', float('nan')):.1f}")
     parts.append(f"{s['env_steps_per_s']:.0f} sps")
     return " | ".join(parts)
+
+
+def _versions() -> dict[str, str]:
+    """What the policy was trained with (model cards name the env version)."""
+    import platform
+
+    import lerobot
+    import mujoco
+
+    import lerobot_grasp
+
+    return {"lerobot_grasp": lerobot_grasp.__version__, "lerobot": lerobot.__version__, "mujoco": mujoco.__version__,
+            "torch": torch.__version__.split("+")[0], "python": platform.python_version()}
+
+
+def _median(history: list[dict], key: str) -> float | None:
+    vals = [r[key] for r in history if key in r]
+    return statistics.median(vals) if vals else None

@@ -13,10 +13,7 @@ import copy
 import datetime as dt
 import json
 import logging
-import math
-import statistics
 import sys
-import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -31,8 +28,8 @@ from lerobot.utils.constants import ACTION
 import lerobot_grasp.plugin  # noqa: F401  (registers env and policy types)
 from lerobot_grasp.scripts import arg_value, is_true, policy_env_type, run_cli
 from lerobot_grasp.envs.configs import GraspCubeEnv
-from lerobot_grasp.envs.curriculum import CurriculumConfig
 from lerobot_grasp.policies.grasp_ppo.configuration_grasp_ppo import GraspPPOConfig
+from lerobot_grasp.rl.config import RunnerConfig
 
 log = logging.getLogger("lerobot_grasp.train")
 
@@ -42,36 +39,18 @@ DEFAULT_ENV = {"type": "grasp_cube", "action_mode": "ee_delta_pos_yaw"}
 
 
 @dataclass
-class TrainPPOConfig:
+class TrainPPOConfig(RunnerConfig):
+    """The command line: the runner's settings (``rl.config.RunnerConfig``: ``--num_envs``,
+    ``--max_iterations``, ``--eval_freq``, ``--curriculum.*``, ``--expert``, ``--bc_coef``, ...) plus
+    what builds the run (env, policy, output dir, resume, threads, distributed backend)."""
+
     env: EnvConfig = field(default_factory=lambda: GraspCubeEnv(action_mode=DEFAULT_ENV["action_mode"]))
     policy: GraspPPOConfig = field(default_factory=GraspPPOConfig)
-    num_envs: int = 2048
-    max_iterations: int = 5000
-    #: Wall-clock budget in minutes (stops after the iteration that crosses it); None = no limit.
-    max_minutes: float | None = None
-    seed: int = 1
     output_dir: Path | None = None
     resume: bool = False
-    save_freq: int = 50  # iterations between checkpoints
-    curriculum: CurriculumConfig = field(default_factory=CurriculumConfig)
-    #: Deterministic evaluation at the last curriculum level every ``eval_freq`` iterations
-    #: (0: never) on ``eval_episodes`` held-out episodes; training stops once it reaches
-    #: ``target_success`` (None: never stop early).
-    eval_freq: int = 10
-    eval_episodes: int = 100
-    target_success: float | None = None
     num_threads: int | None = None
     #: torch.distributed backend under torchrun: None = NCCL for a CUDA policy, gloo for CPU.
     dist_backend: str | None = None
-    progress_bar: bool = True
-    log_freq: int = 10  # iterations between log lines
-    #: Auxiliary behaviour cloning (DAgger-style): a scripted expert (``stack_expert``) labels
-    #: every state of the rollouts and PPO's loss adds ``bc_coef * |mean action - expert|^2``,
-    #: decayed linearly to 0 over ``bc_decay_iterations`` (0: constant).  Off by default
-    #: (``expert: null``); configs/stack_blocks_ppo.yaml turns it on.
-    expert: str | None = None
-    bc_coef: float = 0.0
-    bc_decay_iterations: int = 0
 
     def validate(self) -> None:
         policy_path = parser.get_path_arg("policy")
@@ -81,19 +60,11 @@ class TrainPPOConfig:
             self.policy.pretrained_path = Path(policy_path)
         if not isinstance(self.policy, GraspPPOConfig):
             raise ValueError(f"lerobot-grasp-train trains policy.type=grasp_ppo, got {self.policy.type!r}")
+        super().validate()
         checks = [
-            (self.num_envs >= 1, f"num_envs must be >= 1, got {self.num_envs}"),
-            (self.max_iterations >= 1, f"max_iterations must be >= 1, got {self.max_iterations}"),
-            (self.max_minutes is None or self.max_minutes > 0, f"max_minutes must be > 0, got {self.max_minutes}"),
-            (self.save_freq >= 1, f"save_freq must be >= 1, got {self.save_freq}"),
-            (self.eval_freq >= 0, f"eval_freq must be >= 0, got {self.eval_freq}"),
-            (self.target_success is None or 0 < self.target_success <= 1, "target_success must be in (0, 1]"),
             (self.dist_backend in (None, "nccl", "gloo"), f"dist_backend must be nccl or gloo, got {self.dist_backend!r}"),
             (self.num_envs * self.policy.num_steps_per_env >= self.policy.num_mini_batches,
              "num_envs * policy.num_steps_per_env must be >= policy.num_mini_batches"),
-            (self.bc_coef >= 0, f"bc_coef must be >= 0, got {self.bc_coef}"),
-            (self.bc_decay_iterations >= 0, f"bc_decay_iterations must be >= 0, got {self.bc_decay_iterations}"),
-            (self.expert is None or self.bc_coef > 0, "expert is set but bc_coef is 0: set bc_coef > 0 (or expert: null)"),
         ]
         for ok, msg in checks:
             if not ok:
@@ -114,15 +85,6 @@ class TrainPPOConfig:
         return ["policy"]
 
 
-def _make_env(cfg: TrainPPOConfig, num_envs: int, autoreset: bool = True, evaluation: bool = False):
-    import gymnasium as gym
-
-    kwargs = {**cfg.env.gym_kwargs, "num_threads": cfg.num_threads, "autoreset": autoreset, "render_mode": None}
-    if evaluation and "intermediate_starts" in kwargs:  # evaluate from scratch, never mid-task
-        kwargs["intermediate_starts"] = False
-    return gym.make_vec(cfg.env.gym_id, num_envs=num_envs, vectorization_mode="vector_entry_point", **kwargs)
-
-
 def build(cfg: TrainPPOConfig):
     """Env, policy and runner for a validated config."""
     from lerobot_grasp.policies.grasp_ppo.modeling_grasp_ppo import GraspPPOPolicy
@@ -136,7 +98,7 @@ def build(cfg: TrainPPOConfig):
         pcfg.device = f"cuda:{dist_info.local_rank % torch.cuda.device_count()}"
         torch.cuda.set_device(pcfg.device)
     torch.manual_seed(cfg.seed + dist_info.rank)
-    env = _make_env(cfg, cfg.num_envs)
+    env = cfg.env.make_batched(cfg.num_envs, autoreset=True, num_threads=cfg.num_threads)
     features = env_to_policy_features(cfg.env)
     if pcfg.pretrained_path:
         want = pcfg.action_feature.shape if pcfg.action_feature else None
@@ -152,10 +114,10 @@ def build(cfg: TrainPPOConfig):
         pcfg.output_features = {ACTION: features[ACTION]}
         policy = GraspPPOPolicy(pcfg)
     policy.to(pcfg.device).train()
-    eval_env = _make_env(cfg, cfg.eval_episodes, autoreset=False, evaluation=True) if (dist_info.is_main and cfg.eval_freq) else None
-    runner = PPORunner(cfg, env, policy, eval_env=eval_env, dist_info=dist_info)
-    runner._sync_parameters()
-    return runner
+    eval_env = None
+    if dist_info.is_main and cfg.eval_freq:
+        eval_env = cfg.env.make_batched(cfg.eval_episodes, evaluation=True, num_threads=cfg.num_threads)
+    return PPORunner(cfg, env, policy, eval_env=eval_env, dist_info=dist_info)
 
 
 def portable_config(policy_cfg: GraspPPOConfig) -> GraspPPOConfig:
@@ -174,15 +136,13 @@ def _train_config_json(cfg: TrainPPOConfig) -> str:
 
 
 def train(cfg: TrainPPOConfig) -> Path:
-    """Run PPO; returns the path of the last checkpoint.
+    """Run PPO (``PPORunner.learn``); returns the path of the last checkpoint.
 
     ``checkpoints/last`` is the newest checkpoint (what ``--resume`` continues); ``checkpoints/best``
     the one with the best in-training evaluation at the last curriculum level (what the main job
     evaluates and what we ship: a policy can collapse after its best evaluation).
     """
     from lerobot_grasp.policies.grasp_ppo.processor_grasp_ppo import make_grasp_ppo_pre_post_processors
-    from lerobot_grasp.rl.plots import plot_learning_curve
-    from lerobot_grasp.rl.runner import format_stats
 
     out = Path(cfg.output_dir)
     last = out / "checkpoints" / "last"
@@ -194,107 +154,16 @@ def train(cfg: TrainPPOConfig) -> Path:
     if cfg.resume:
         runner.load_checkpoint(last.resolve())
         log.info("resumed from %s at iteration %d", last.resolve(), runner.iteration)
-    main = runner.dist.is_main
-    out.mkdir(parents=True, exist_ok=True)
     processors = make_grasp_ppo_pre_post_processors(portable_config(runner.policy.config))
-    train_json = _train_config_json(cfg)
-    writer = None
-    if main:
-        from torch.utils.tensorboard import SummaryWriter
+    runner.learn(out, _train_config_json(cfg), processors)
+    if runner.dist.is_main and cfg.policy.push_to_hub:  # --policy.push_to_hub=true --policy.repo_id=user/name
+        from lerobot_grasp.datasets.hub import policy_card, push_policy
+        from lerobot_grasp.datasets.recorder import command_line
 
-        writer = SummaryWriter(str(out / "tensorboard"))
-    bar = None
-    if main and cfg.progress_bar:
-        from tqdm.auto import tqdm
-
-        bar = tqdm(total=cfg.max_iterations, initial=runner.iteration, desc="PPO", unit="it", dynamic_ncols=True)
-    budget_s = cfg.max_minutes * 60 if cfg.max_minutes else math.inf
-    start_wall = runner.wall_s
-    t_start = time.perf_counter()
-    stop_reason = "max_iterations"
-    try:
-        while runner.iteration < cfg.max_iterations:
-            it = runner.iterate()
-            new_best = False
-            final_level = runner.curriculum.level == len(runner.env.cfg.levels) - 1
-            if runner.eval_env is not None and final_level and cfg.eval_freq and it.iteration % cfg.eval_freq == 0:
-                t_e = time.perf_counter()
-                it.stats["eval_success"] = runner.evaluate()
-                t_start += time.perf_counter() - t_e  # evaluation time is not training time
-                new_best = runner.best_eval is None or it.stats["eval_success"] > runner.best_eval
-                runner.best_eval = max(runner.best_eval or 0.0, it.stats["eval_success"])
-                if cfg.target_success and it.stats["eval_success"] >= cfg.target_success and runner.reached_target_at is None:
-                    runner.reached_target_at = {"iteration": it.iteration, "env_steps": it.env_steps, "wall_s": it.wall_s}
-            record = {"iteration": it.iteration, "env_steps": it.env_steps, "wall_s": it.wall_s,
-                      "curriculum_level": it.curriculum_level, **it.stats}
-            runner.history.append(record)
-            if main:
-                for k, v in it.stats.items():
-                    if isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v):
-                        writer.add_scalar(f"train/{k}", v, it.env_steps)
-                writer.add_scalar("train/curriculum_level", it.curriculum_level, it.env_steps)
-                if bar is not None:
-                    bar.update(1)
-                    bar.set_postfix_str(format_stats(it))
-                if it.iteration % cfg.log_freq == 0 or "eval_success" in it.stats:
-                    extra = f" | eval {it.stats['eval_success']:.2f}" if "eval_success" in it.stats else ""
-                    log.info("%s%s", format_stats(it), extra)
-            done_target = runner.reached_target_at is not None
-            over_budget = (runner.wall_s - start_wall) >= budget_s
-            if new_best or it.iteration % cfg.save_freq == 0 or done_target or over_budget or it.iteration == cfg.max_iterations:
-                saved = runner.save_checkpoint(out, train_json, processors)
-                if new_best:  # checkpoints/best: the best deterministic evaluation so far
-                    runner.mark_best(out, saved)
-                    runner.best_iteration = it.iteration
-                if main:
-                    plot_learning_curve(runner.history, out / "learning_curve.png")
-            if done_target:
-                stop_reason = "target_success"
-                break
-            if over_budget:
-                stop_reason = "max_minutes"
-                break
-    finally:
-        if bar is not None:
-            bar.close()
-        if writer is not None:
-            writer.close()
-    if main:
-        summary = {"stop_reason": stop_reason, "iterations": runner.iteration, "env_steps": runner.env_steps,
-                   "train_wall_s": runner.wall_s, "final_curriculum_level": runner.curriculum.level,
-                   "best_eval_success": runner.best_eval, "best_iteration": runner.best_iteration,
-                   "best_checkpoint": str((out / "checkpoints" / "best").resolve()) if (out / "checkpoints" / "best").exists() else None,
-                   "reached_target_at": runner.reached_target_at,
-                   "median_rollout_s": _median(runner.history, "rollout_s"),
-                   "median_update_s": _median(runner.history, "update_s"), "versions": _versions()}
-        (out / "train_summary.json").write_text(json.dumps(summary, indent=1))
-        log.info("training stopped (%s): %s", stop_reason, summary)
-        if cfg.policy.push_to_hub:  # --policy.push_to_hub=true --policy.repo_id=user/name
-            from lerobot_grasp.datasets.hub import policy_card, push_policy
-            from lerobot_grasp.datasets.recorder import command_line
-
-            pretrained = (out / "checkpoints" / "last" / "pretrained_model").resolve()
-            card = policy_card(pretrained, cfg.policy.repo_id, command=command_line())
-            log.info("pushed to %s", push_policy(pretrained, cfg.policy.repo_id, private=bool(cfg.policy.private), card=card))
+        pretrained = (out / "checkpoints" / "last" / "pretrained_model").resolve()
+        card = policy_card(pretrained, cfg.policy.repo_id, command=command_line())
+        log.info("pushed to %s", push_policy(pretrained, cfg.policy.repo_id, private=bool(cfg.policy.private), card=card))
     return out / "checkpoints" / "last"
-
-
-def _versions() -> dict[str, str]:
-    """What the policy was trained with (model cards name the env version)."""
-    import platform
-
-    import lerobot
-    import mujoco
-
-    import lerobot_grasp
-
-    return {"lerobot_grasp": lerobot_grasp.__version__, "lerobot": lerobot.__version__, "mujoco": mujoco.__version__,
-            "torch": torch.__version__.split("+")[0], "python": platform.python_version()}
-
-
-def _median(history: list[dict], key: str) -> float | None:
-    vals = [r[key] for r in history if key in r]
-    return statistics.median(vals) if vals else None
 
 
 def resume_config(cfg: TrainPPOConfig, argv: list[str]) -> TrainPPOConfig:
