@@ -261,7 +261,7 @@ def test_dataset_card_of_a_cli_recording_in_a_temporary_folder(tmp_path):
 
 def test_shipped_cards_are_what_the_card_code_writes(tmp_path):
     from lerobot_grasp.datasets import cards
-    from lerobot_grasp.datasets.recorder import rewrite_dataset_card
+    from lerobot_grasp.datasets.cards import rewrite_dataset_card
 
     experts = {"grasp_expert": "grasp_cube", "stack_expert": "stack_blocks"}
     for d in sorted((REPO / "policies").iterdir()):

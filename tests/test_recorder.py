@@ -192,3 +192,30 @@ def test_sigkill_leaves_loadable_dataset_and_resume_completes(tmp_path):
     assert table["dataset_from_index"].tolist() == [125 * i for i in range(n + 2)]
     assert table["success"].all()
     assert {p: hashlib.sha256(p.read_bytes()).hexdigest() for p in committed} == committed
+
+
+def test_staging_swap_and_recover_of_a_commit_cut_between_its_two_renames(tmp_path, monkeypatch):
+    """The non-atomic fallback (no renameat2): a crash after ``root -> .previous`` is repaired on restart."""
+    from lerobot_grasp.datasets import staging
+
+    root = tmp_path / "ds"
+    stage, previous, _ = staging.sibling_paths(root)
+    (root / "data").mkdir(parents=True)
+    (root / "data" / "a.parquet").write_text("v1")
+    (root / "meta.json").write_text("v1")
+    staging.fork(root, stage)
+    assert os.stat(stage / "data" / "a.parquet").st_ino == os.stat(root / "data" / "a.parquet").st_ino  # hard link
+    assert os.stat(stage / "meta.json").st_ino != os.stat(root / "meta.json").st_ino  # copy
+    (stage / "meta.json").write_text("v2")
+    assert (root / "meta.json").read_text() == "v1"
+    monkeypatch.setattr(staging, "_renameat2_exchange", lambda a, b: False)
+    staging.swap_in(stage, root)
+    assert (root / "meta.json").read_text() == "v2" and not stage.exists() and not previous.exists()
+
+    os.rename(root, previous)  # the fallback's first rename, then a crash
+    stage.mkdir()
+    staging.recover(root)
+    assert (root / "meta.json").read_text() == "v2" and not stage.exists() and not previous.exists()
+    with staging.RootLock(root), pytest.raises(RuntimeError, match="another recorder"):
+        with staging.RootLock(root):
+            pass

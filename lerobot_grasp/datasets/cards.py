@@ -1,15 +1,20 @@
 """What every lerobot-grasp Hub card says: YAML metadata, sensors, limitations, the producing command.
 
 Shared by the model card (:func:`lerobot_grasp.datasets.hub.policy_card`, benchmarks/ship_stack_policy.py)
-and the dataset card (:func:`lerobot_grasp.datasets.recorder.write_dataset_card`).
+and the dataset card (:func:`write_dataset_card`, written by the recorder at every commit), which
+lives here; :func:`command_line` is the producing command a card or sidecar names.
 """
 
 from __future__ import annotations
 
+import json
 import os
 import re
+import sys
 import tempfile
 from pathlib import Path
+
+from lerobot_grasp.datasets.staging import write_text_atomic
 
 PROJECT_URL = "https://github.com/lerobot-grasp/lerobot-grasp"
 LICENSE = "apache-2.0"
@@ -160,3 +165,90 @@ EXPERT_NO_DATASET = ("No training and **no dataset**: a scripted controller (inv
                      "on the simulator's exact object pose); the weights file holds one placeholder parameter.")
 RL_NO_DATASET = ("Trained in simulation by reinforcement learning (PPO, `lerobot-grasp-train`): **no dataset**; "
                  "the policy learned from its own rollouts in the simulator.")
+
+
+# ----------------------------------------------------------------------------- dataset card
+def card_description(side: dict, meta=None) -> str:
+    """The dataset card's description: provenance, sensors, limitations."""
+    st = side.get("stats", {})
+    prov = side.get("provenance", {})
+    env = side.get("env", {})
+    features = meta.info.features if meta is not None else {}
+    lines = [
+        f"Rollouts recorded with [lerobot-grasp]({PROJECT_URL}) (`lerobot-grasp-record`) in MuJoCo: "
+        f"task `{env.get('type', '?')}` ({side.get('gym_id')}), \"{side.get('task_description')}\".",
+        "",
+        simulated_statement("dataset"),
+        "",
+        f"- **Policy:** {prov.get('policy', '?')}",
+        f"- **Episodes:** {st.get('episodes', 0)}, success rate "
+        f"{100 * st.get('success_rate', 0):.1f}% ({st.get('successes', 0)} successes)",
+        f"- **Curriculum levels:** " + ", ".join(
+            f"level {lv}: {r['successes']}/{r['episodes']}" for lv, r in sorted(st.get("per_level", {}).items())),
+        f"- **Env:** action_mode `{env.get('action_mode')}`, obs_type `{env.get('obs_type')}`, "
+        f"image_size {env.get('image_size')}, fps {env.get('fps')}, episode_length {env.get('episode_length')}",
+        f"- **Versions:** " + ", ".join(f"{k} {v}" for k, v in side.get("versions", {}).items()),
+        f"- **Seeds:** episode `i` was played with seed `{side.get('seed')} + i` "
+        "(`env.reset(seed=...)` reproduces it)",
+        f"- **Command:** `{public_command(prov.get('command', '?'))}`",
+        "",
+        "Per-episode `success`, `sum_reward`, `curriculum_level` and `seed` are columns of "
+        "`meta/episodes/`; `sim.qpos` (MuJoCo joint positions) drives `lerobot-grasp-replay`'s 3D scene; "
+        "`next.info` holds the reward terms and phase flags named in `meta/info.json`.",
+        "",
+        *[line.replace("## ", "### ", 1) for line in sensors(features, env.get("type"))],
+        "",
+        *[line.replace("## ", "### ", 1) for line in limitations("dataset", env.get("type"))],
+    ]
+    return "\n".join(lines)
+
+
+def dataset_card(side: dict, meta) -> str:
+    """``README.md`` of a dataset: LeRobot's dataset card with our YAML and the recording's provenance."""
+    from lerobot.datasets.utils import create_lerobot_dataset_card
+
+    env_type = side.get("env", {}).get("type")
+    yaml_meta = card_yaml("dataset", env_type, [])
+    card = create_lerobot_dataset_card(
+        tags=[t for t in yaml_meta["tags"] if t.lower() != "lerobot"], dataset_info=meta.info,
+        license=LICENSE, repo_id=meta.repo_id, url=PROJECT_URL, paper="none (a software project)",
+        dataset_description=card_description(side, meta),
+        citation_bibtex=("@software{lerobot_grasp,\n  title = {lerobot-grasp: MuJoCo Franka manipulation for LeRobot},\n"
+                         f"  url = {{{PROJECT_URL}}},\n  version = {{{side.get('versions', {}).get('lerobot_grasp', '')}}}\n}}"),
+    )
+    card.data.pipeline_tag = PIPELINE_TAG
+    return str(card)
+
+
+def write_dataset_card(root: Path, side: dict, meta) -> None:
+    """Write :func:`dataset_card` as ``root/README.md`` (atomically)."""
+    write_text_atomic(root / "README.md", dataset_card(side, meta))
+
+
+def rewrite_dataset_card(root: Path) -> Path:
+    """Regenerate ``root/README.md`` of a recorded dataset from its metadata and sidecar (no re-recording)."""
+    from lerobot.datasets.dataset_metadata import LeRobotDatasetMetadata
+
+    from lerobot_grasp.datasets.recorder import SIDECAR
+
+    root = Path(root)
+    side_path = root / SIDECAR
+    if not side_path.exists():
+        raise FileNotFoundError(f"{root} has no {SIDECAR}: not recorded by lerobot-grasp-record")
+    side = json.loads(side_path.read_text())
+    repo_id = side.get("repo_id") or _card_repo_id(root)
+    meta = LeRobotDatasetMetadata(repo_id, root=root)
+    write_dataset_card(root, side, meta)
+    return root / "README.md"
+
+
+def _card_repo_id(root: Path) -> str:
+    """The repo id the existing card names (its visualizer link), else ``local/<dir name>``."""
+    card = root / "README.md"
+    m = re.search(r"visualize_dataset\?path=([\w.-]+/[\w.-]+)", card.read_text()) if card.exists() else None
+    return m.group(1) if m else f"local/{root.name}"
+
+
+def command_line() -> str:
+    """This process's command line, as a card or sidecar may show it (temporary paths replaced)."""
+    return public_command(" ".join([Path(sys.argv[0]).name, *sys.argv[1:]]))

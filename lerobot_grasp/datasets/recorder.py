@@ -2,39 +2,29 @@
 
 Episodes are recorded in *rounds*: every env of the batch runs one episode (seed ``seed +
 episode_index``, so an episode is reproducible on its own), then the round's episodes are
-committed together.  A commit never modifies the dataset that users see:
-
-1. the next version is prepared in a sibling staging folder ``.<name>.staging`` that shares the
-   committed data, video and episode-metadata files through hard links (a resumed LeRobot writer
-   always opens *new* ones, so shared files are never written) and holds its own copy of the
-   small files that are rewritten (``info.json``, ``stats.json``, ``tasks.parquet``, card, sidecar);
-2. the round is written there with LeRobot's own writer and ``finalize()``d (parquet footers);
-3. the staging folder and the dataset folder are swapped in one atomic ``renameat2(EXCHANGE)``
-   (Linux >= 3.15; elsewhere two renames, and a crash between them is repaired on the next start).
+committed together, as one atomic new version of the dataset (:mod:`lerobot_grasp.datasets.staging`):
+the round is written with LeRobot's own writer into a staging copy of the dataset, ``finalize()``d
+(parquet footers) and swapped into place.
 
 So a SIGKILL at any moment leaves either the previous or the next complete version: a dataset
 that loads, with every committed episode and no partial one.  ``resume=True`` drops the staging
-folder and continues from the committed episodes.
+folder and continues from the committed episodes.  The dataset card is
+:func:`lerobot_grasp.datasets.cards.write_dataset_card`.
 """
 
 from __future__ import annotations
 
-import ctypes
-import errno
-import fcntl
 import json
 import logging
 import os
 import platform
-import re
 import shutil
-import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from lerobot_grasp.envs.names import ROBOT_TYPE
+from lerobot_grasp.datasets.cards import write_dataset_card
 from lerobot_grasp.datasets.features import (
     DONE,
     INFO,
@@ -45,6 +35,8 @@ from lerobot_grasp.datasets.features import (
     dataset_features,
     info_names,
 )
+from lerobot_grasp.datasets.staging import RootLock, fork, recover, sibling_paths, swap_in, write_json_atomic
+from lerobot_grasp.envs.names import ROBOT_TYPE
 
 log = logging.getLogger("lerobot_grasp.record")
 os.environ.setdefault("SVT_LOG", "1")  # SVT-AV1 (LeRobot's video encoder): errors only, no banner per video
@@ -54,109 +46,6 @@ SIDECAR = "meta/lerobot_grasp.json"
 EPISODE_COLUMNS = ("success", "sum_reward", "curriculum_level", "seed")
 
 
-# ----------------------------------------------------------------------------- file-system helpers
-def _renameat2_exchange(a: Path, b: Path) -> bool:
-    """Atomically swap two paths (Linux ``renameat2(RENAME_EXCHANGE)``); False if unsupported."""
-    if platform.system() != "Linux":
-        return False
-    try:
-        libc = ctypes.CDLL(None, use_errno=True)
-        fn = libc.renameat2
-    except (OSError, AttributeError):
-        return False
-    at_fdcwd, rename_exchange = -100, 2
-    if fn(at_fdcwd, os.fsencode(a), at_fdcwd, os.fsencode(b), rename_exchange) == 0:
-        return True
-    err = ctypes.get_errno()
-    if err in (errno.ENOSYS, errno.EINVAL, errno.ENOTSUP):
-        return False
-    raise OSError(err, f"renameat2({a}, {b}) failed: {os.strerror(err)}")
-
-
-def _paths(root: Path) -> tuple[Path, Path, Path]:
-    """Staging folder, previous-version folder (non-atomic fallback only), lock file."""
-    return (root.parent / f".{root.name}.staging", root.parent / f".{root.name}.previous",
-            root.parent / f".{root.name}.lock")
-
-
-def swap_in(staging: Path, root: Path) -> None:
-    """Make ``staging`` the dataset at ``root`` atomically; the old version is deleted."""
-    if not root.exists():
-        os.rename(staging, root)
-        return
-    if _renameat2_exchange(staging, root):
-        shutil.rmtree(staging)  # now the old version
-        return
-    previous = _paths(root)[1]
-    shutil.rmtree(previous, ignore_errors=True)
-    os.rename(root, previous)  # a crash right here is repaired by recover()
-    os.rename(staging, root)
-    shutil.rmtree(previous)
-
-
-def recover(root: Path) -> None:
-    """Repair an interrupted commit and drop a half-written staging folder."""
-    staging, previous, _ = _paths(root)
-    if not root.exists() and previous.exists():
-        os.rename(previous, root)
-    shutil.rmtree(previous, ignore_errors=True)
-    shutil.rmtree(staging, ignore_errors=True)
-
-
-def fork(src: Path, dst: Path) -> None:
-    """``dst`` = ``src``: data, videos and episode metadata hard-linked (copied across file systems).
-
-    Those files are never rewritten (a resumed LeRobot writer opens new ones); the small files it
-    does rewrite in place (``info.json``, ``stats.json``, ``tasks.parquet``, our sidecar, the card)
-    are copied.
-    """
-    for path in sorted(src.rglob("*")):
-        rel = path.relative_to(src)
-        if rel.parts[0] == "images":  # LeRobot's per-episode PNG scratch (empty once encoded)
-            continue
-        target = dst / rel
-        if path.is_dir():
-            target.mkdir(parents=True, exist_ok=True)
-            continue
-        target.parent.mkdir(parents=True, exist_ok=True)
-        if rel.parts[0] in ("data", "videos") or rel.parts[:2] == ("meta", "episodes"):
-            try:
-                os.link(path, target)
-                continue
-            except OSError:
-                pass
-        shutil.copy2(path, target)
-
-
-class RootLock:
-    """An exclusive lock on a dataset root (two recorders on one root would corrupt it)."""
-
-    def __init__(self, root: Path) -> None:
-        self.path = _paths(root)[2]
-        self.fd = None
-
-    def __enter__(self):
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        self.fd = os.open(self.path, os.O_CREAT | os.O_RDWR, 0o644)
-        try:
-            fcntl.flock(self.fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            os.close(self.fd)
-            raise RuntimeError(f"another recorder is writing {self.path.parent} (lock {self.path})") from None
-        return self
-
-    def __exit__(self, *exc):
-        fcntl.flock(self.fd, fcntl.LOCK_UN)
-        os.close(self.fd)
-
-
-def write_json_atomic(path: Path, obj) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(obj, indent=1, default=str))
-    os.replace(tmp, path)
-
-
-# ----------------------------------------------------------------------------- recorder
 @dataclass
 class RecordSettings:
     repo_id: str
@@ -203,24 +92,13 @@ def _frame(obs: dict, i: int, action, reward, done, success, info_vec, qpos, tas
     return f
 
 
-def make_env(env_cfg, num_envs: int, num_threads: int | None = None):
-    """The batched env of any lerobot_grasp task config, autoreset off (rounds of episodes)."""
-    import gymnasium as gym
-
-    import lerobot_grasp  # noqa: F401  (gym ids)
-
-    kwargs = {**env_cfg.gym_kwargs, "num_threads": num_threads, "autoreset": False, "render_mode": None}
-    env = gym.make_vec(env_cfg.gym_id, num_envs=num_envs, vectorization_mode="vector_entry_point", **kwargs)
-    return getattr(env, "unwrapped", env)
-
-
 class Recorder:
     """Writes rounds of episodes of ``runner`` (``act(obs, task) -> actions``) on ``env``."""
 
     def __init__(self, env, runner, settings: RecordSettings, env_cfg=None) -> None:
         self.env, self.runner, self.s, self.env_cfg = env, runner, settings, env_cfg
         self.root = Path(settings.root)
-        self.staging = _paths(self.root)[0]
+        self.staging = sibling_paths(self.root)[0]
         self.ds = None
         self.features = None
         self.info_keys: list[str] | None = None
@@ -423,99 +301,6 @@ class Recorder:
             ds.finalize()
             shutil.rmtree(self.staging, ignore_errors=True)
             raise
-
-
-# ----------------------------------------------------------------------------- dataset card
-def card_description(side: dict, meta=None) -> str:
-    """The dataset card's description: provenance, sensors, limitations (see :mod:`lerobot_grasp.datasets.cards`)."""
-    from lerobot_grasp.datasets import cards
-
-    st = side.get("stats", {})
-    prov = side.get("provenance", {})
-    env = side.get("env", {})
-    features = meta.info.features if meta is not None else {}
-    lines = [
-        f"Rollouts recorded with [lerobot-grasp]({cards.PROJECT_URL}) (`lerobot-grasp-record`) in MuJoCo: "
-        f"task `{env.get('type', '?')}` ({side.get('gym_id')}), \"{side.get('task_description')}\".",
-        "",
-        cards.simulated_statement("dataset"),
-        "",
-        f"- **Policy:** {prov.get('policy', '?')}",
-        f"- **Episodes:** {st.get('episodes', 0)}, success rate "
-        f"{100 * st.get('success_rate', 0):.1f}% ({st.get('successes', 0)} successes)",
-        f"- **Curriculum levels:** " + ", ".join(
-            f"level {lv}: {r['successes']}/{r['episodes']}" for lv, r in sorted(st.get("per_level", {}).items())),
-        f"- **Env:** action_mode `{env.get('action_mode')}`, obs_type `{env.get('obs_type')}`, "
-        f"image_size {env.get('image_size')}, fps {env.get('fps')}, episode_length {env.get('episode_length')}",
-        f"- **Versions:** " + ", ".join(f"{k} {v}" for k, v in side.get("versions", {}).items()),
-        f"- **Seeds:** episode `i` was played with seed `{side.get('seed')} + i` "
-        "(`env.reset(seed=...)` reproduces it)",
-        f"- **Command:** `{cards.public_command(prov.get('command', '?'))}`",
-        "",
-        "Per-episode `success`, `sum_reward`, `curriculum_level` and `seed` are columns of "
-        "`meta/episodes/`; `sim.qpos` (MuJoCo joint positions) drives `lerobot-grasp-replay`'s 3D scene; "
-        "`next.info` holds the reward terms and phase flags named in `meta/info.json`.",
-        "",
-        *[line.replace("## ", "### ", 1) for line in cards.sensors(features, env.get("type"))],
-        "",
-        *[line.replace("## ", "### ", 1) for line in cards.limitations("dataset", env.get("type"))],
-    ]
-    return "\n".join(lines)
-
-
-def dataset_card(side: dict, meta) -> str:
-    """``README.md`` of a dataset: LeRobot's dataset card with our YAML and the recording's provenance."""
-    from lerobot.datasets.utils import create_lerobot_dataset_card
-
-    from lerobot_grasp.datasets import cards
-
-    env_type = side.get("env", {}).get("type")
-    yaml_meta = cards.card_yaml("dataset", env_type, [])
-    card = create_lerobot_dataset_card(
-        tags=[t for t in yaml_meta["tags"] if t.lower() != "lerobot"], dataset_info=meta.info,
-        license=cards.LICENSE, repo_id=meta.repo_id, url=cards.PROJECT_URL, paper="none (a software project)",
-        dataset_description=card_description(side, meta),
-        citation_bibtex=("@software{lerobot_grasp,\n  title = {lerobot-grasp: MuJoCo Franka manipulation for LeRobot},\n"
-                         f"  url = {{{cards.PROJECT_URL}}},\n  version = {{{side.get('versions', {}).get('lerobot_grasp', '')}}}\n}}"),
-    )
-    card.data.pipeline_tag = cards.PIPELINE_TAG
-    return str(card)
-
-
-def write_dataset_card(root: Path, side: dict, meta) -> None:
-    """Write :func:`dataset_card` as ``root/README.md`` (atomically)."""
-    tmp = root / "README.md.tmp"
-    tmp.write_text(dataset_card(side, meta))
-    os.replace(tmp, root / "README.md")
-
-
-def rewrite_dataset_card(root: Path) -> Path:
-    """Regenerate ``root/README.md`` of a recorded dataset from its metadata and sidecar (no re-recording)."""
-    from lerobot.datasets.dataset_metadata import LeRobotDatasetMetadata
-
-    root = Path(root)
-    side_path = root / SIDECAR
-    if not side_path.exists():
-        raise FileNotFoundError(f"{root} has no {SIDECAR}: not recorded by lerobot-grasp-record")
-    side = json.loads(side_path.read_text())
-    repo_id = side.get("repo_id") or _card_repo_id(root)
-    meta = LeRobotDatasetMetadata(repo_id, root=root)
-    write_dataset_card(root, side, meta)
-    return root / "README.md"
-
-
-def _card_repo_id(root: Path) -> str:
-    """The repo id the existing card names (its visualizer link), else ``local/<dir name>``."""
-    card = root / "README.md"
-    m = re.search(r"visualize_dataset\?path=([\w.-]+/[\w.-]+)", card.read_text()) if card.exists() else None
-    return m.group(1) if m else f"local/{root.name}"
-
-
-def command_line() -> str:
-    """This process's command line, as a card or sidecar may show it (temporary paths replaced)."""
-    from lerobot_grasp.datasets.cards import public_command
-
-    return public_command(" ".join([Path(sys.argv[0]).name, *sys.argv[1:]]))
 
 
 def load_episode_table(root: Path):

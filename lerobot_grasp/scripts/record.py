@@ -95,7 +95,8 @@ def make_runner(policy_cfg, env_cfg):
 
 
 def record(cfg: RecordConfig) -> dict:
-    from lerobot_grasp.datasets.recorder import Recorder, RecordSettings, command_line, make_env
+    from lerobot_grasp.datasets.cards import command_line
+    from lerobot_grasp.datasets.recorder import Recorder, RecordSettings
 
     runner = make_runner(cfg.policy, cfg.env)
     policy_name = str(cfg.policy.pretrained_path) if cfg.policy.pretrained_path else f"policy.type={cfg.policy.type}"
@@ -105,7 +106,7 @@ def record(cfg: RecordConfig) -> dict:
         resume=cfg.resume, image_writer_threads=cfg.dataset.image_writer_threads,
         provenance={"policy": policy_name, "policy_type": cfg.policy.type, "command": command_line()},
     )
-    env = make_env(cfg.env, cfg.num_envs, cfg.num_threads)
+    env = cfg.env.make_batched(cfg.num_envs, num_threads=cfg.num_threads)
     try:
         summary = Recorder(env, runner, settings, env_cfg=cfg.env).run(progress=cfg.progress_bar)
     finally:

@@ -271,7 +271,7 @@ def train(cfg: TrainPPOConfig) -> Path:
         log.info("training stopped (%s): %s", stop_reason, summary)
         if cfg.policy.push_to_hub:  # --policy.push_to_hub=true --policy.repo_id=user/name
             from lerobot_grasp.datasets.hub import policy_card, push_policy
-            from lerobot_grasp.datasets.recorder import command_line
+            from lerobot_grasp.datasets.cards import command_line
 
             pretrained = (out / "checkpoints" / "last" / "pretrained_model").resolve()
             card = policy_card(pretrained, cfg.policy.repo_id, command=command_line())

@@ -69,7 +69,6 @@ def build_model(sidecar: dict):
     from lerobot.envs.configs import EnvConfig
 
     import lerobot_grasp.plugin  # noqa: F401
-    from lerobot_grasp.datasets.recorder import make_env
 
     env_block = dict(sidecar.get("env") or {})
     kind = env_block.pop("type", None)
@@ -81,7 +80,7 @@ def build_model(sidecar: dict):
     env_block["obs_type"] = "state"
     cls = EnvConfig.get_choice_class(kind)
     cfg = draccus.decode(cls, env_block)
-    env = make_env(cfg, 1)
+    env = cfg.make_batched(1)
     model = env.model
     env.close()
     return model
