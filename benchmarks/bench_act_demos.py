@@ -15,7 +15,6 @@
 Writes docs/results/act_demos_<tag>.json (+ .png): success rate (Wilson 95% interval) per N.
 """
 
-import argparse
 import json
 import math
 import os
@@ -24,6 +23,8 @@ import sys
 import textwrap
 import time
 from pathlib import Path
+
+from _common import parser, write_json
 
 REPO = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent
@@ -53,7 +54,7 @@ def run(cmd: list[str], log: Path) -> None:
 
 
 def main() -> None:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p = parser(__doc__, json=False)
     p.add_argument("--demos", type=int, nargs="+", default=[10, 25, 50, 100])
     p.add_argument("--steps", type=int, default=30000)
     p.add_argument("--batch-size", type=int, default=32)
@@ -113,7 +114,6 @@ def main() -> None:
               "lr": args.lr or 1e-5, "dim_model": args.dim_model or 512,
               "config": "configs/act_grasp_cube.yaml", "results": rows}
     dest = REPO / "docs" / "results" / f"act_demos_{args.tag}.json"
-    dest.parent.mkdir(parents=True, exist_ok=True)
     if args.merge and dest.exists():
         old = json.loads(dest.read_text())
         settings = ("obs", "steps", "batch_size", "device", "tiny", "lr", "dim_model")
@@ -123,7 +123,7 @@ def main() -> None:
         ran = {r["demos"] for r in rows}
         result["results"] = sorted([r for r in old["results"] if r["demos"] not in ran] + rows, key=lambda r: r["demos"])
         rows = result["results"]
-    dest.write_text(json.dumps(result, indent=1))
+    write_json(dest, result)
     _plot(rows, dest.with_suffix(".png"), result["benchmark"])
     print(f"wrote {dest}")
 

@@ -17,24 +17,20 @@ exactly and ``rollout`` simulates the identical scene.  At other levels the park
 
 from __future__ import annotations
 
-import argparse
 import gc
-import json
 import os
-import platform
 import resource
 import statistics
 import time
-from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 import gymnasium as gym  # noqa: E402
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
+from _common import cpu_model, parser, write_json  # noqa: E402
 from mujoco import rollout  # noqa: E402
 
-import lerobot_grasp  # noqa: E402,F401
 from lerobot_grasp.envs.engine import default_num_threads  # noqa: E402
 from lerobot_grasp.envs.tasks.grasp_cube import GraspCubeConfig, GraspCubeTask  # noqa: E402
 from lerobot_grasp.envs.vector_env import ManipulationVectorEnv  # noqa: E402
@@ -124,19 +120,17 @@ def bench_gym_vector(kind: str, n: int, level: int, repeats: int) -> dict:
 
 
 def main() -> None:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p = parser(__doc__, repeats=3)
     p.add_argument("--num-envs", type=int, nargs="+", default=[1, 64, 512, 2048, 4096])
     p.add_argument("--level", type=int, default=3)
-    p.add_argument("--repeats", type=int, default=3)
     p.add_argument("--threads", type=int, default=None, help="default: all usable cores")
     p.add_argument("--sync-max", type=int, default=512, help="largest N for SyncVectorEnv")
     p.add_argument("--async-envs", type=int, nargs="*", default=None, help="N for AsyncVectorEnv (default: cores)")
-    p.add_argument("--json", type=Path, default=None)
     args = p.parse_args()
     cores = default_num_threads(1 << 20)
     async_envs = args.async_envs if args.async_envs is not None else [cores]
     results = {
-        "machine": f"{platform.node()}: {cores} usable cores, {platform.processor() or platform.machine()}",
+        "machine": f"{os.uname().nodename}: {cores} usable cores, {cpu_model()}",
         "mujoco": mujoco.__version__, "level": args.level, "rows": [],
     }
     print(f"# {results['machine']}, mujoco {mujoco.__version__}, curriculum level {args.level}")
@@ -165,8 +159,7 @@ def main() -> None:
               f"{raw['physics_steps_per_s']:.0f} | {row['ratio_rollout']:.2f} | {f('sync')} | {r('ratio_sync')} | "
               f"{f('async')} | {r('ratio_async')} |", flush=True)
     results["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    if args.json:
-        args.json.write_text(json.dumps(results, indent=1))
+    write_json(args.json, results)
 
 
 if __name__ == "__main__":

@@ -27,6 +27,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from _common import parser, write_json
 
 ROOT = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent
@@ -83,10 +84,9 @@ def rehearsal(export_dir: Path, seed: int, episodes: int, level: int, backend: s
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap = parser(__doc__, json=False, seed=1000, description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--policy", default=str(ROOT / "policies" / "grasp_cube_ppo"))
     ap.add_argument("--episodes", type=int, default=50)
-    ap.add_argument("--seed", type=int, default=1000)
     ap.add_argument("--level", type=int, default=3)
     ap.add_argument("--backend", default="onnx", choices=["onnx", "torchscript"])
     ap.add_argument("--rate_hz", type=float, default=50.0)
@@ -117,10 +117,7 @@ def main() -> None:
         "runner_holds": runner["holds"], "runner_errors": runner["errors"],
         "machine": {"cpus": os.cpu_count(), "python": sys.version.split()[0]}, "wall_s": time.time() - t0,
     }
-    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-    tmp_out = Path(args.out).with_suffix(".tmp")
-    tmp_out.write_text(json.dumps(out, indent=2))
-    os.replace(tmp_out, args.out)
+    write_json(args.out, out)
     print(json.dumps(out, indent=2))
 
 

@@ -8,7 +8,6 @@ policy's training distribution; p50 / p99 / mean over ``--iters`` calls after a 
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import sys
@@ -17,6 +16,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from _common import parser, write_json
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -36,7 +36,7 @@ def timeit(fn, inputs, iters: int, warmup: int = 200) -> dict:
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser()
+    ap = parser(__doc__, json=False)
     ap.add_argument("--policy", default=str(ROOT / "policies" / "grasp_cube_ppo"))
     ap.add_argument("--iters", type=int, default=5000)
     ap.add_argument("--out", default=str(ROOT / "docs" / "results" / "export_latency.json"))
@@ -63,10 +63,7 @@ def main() -> None:
     out = {"iters": args.iters, "batch": 1, "threads": 1, "parity_max_abs_diff": meta["parity_max_abs_diff"],
            "results": results, "machine": {"cpus": os.cpu_count(), "python": sys.version.split()[0],
                                             "torch": torch.__version__}}
-    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-    tmp_out = Path(args.out).with_suffix(".tmp")
-    tmp_out.write_text(json.dumps(out, indent=2))
-    os.replace(tmp_out, args.out)
+    write_json(args.out, out)
     print(json.dumps(out, indent=2))
 
 

@@ -14,13 +14,11 @@ acceleration 15 / 7.5 / 10 / 12.5 / 15 / 20 / 20 rad/s^2, jerk 7500 ... 10000 ra
 
 from __future__ import annotations
 
-import argparse
-import json
-from pathlib import Path
 
 import gymnasium as gym
 import mujoco
 import numpy as np
+from _common import parser, write_json
 
 import lerobot_grasp.plugin  # noqa: F401
 from lerobot_grasp.envs.robot import ACTION_MODES, action_dim
@@ -117,10 +115,9 @@ def substep_profile(mode: str, n: int = 16, steps: int = 120, seed: int = 0) -> 
 
 
 def main() -> None:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p = parser(__doc__)
     p.add_argument("--envs", type=int, default=64)
     p.add_argument("--steps", type=int, default=120)
-    p.add_argument("--json", type=Path, default=None)
     p.add_argument("--substep-profile", metavar="MODE", default=None,
                    help="only print where in the control step MODE's accelerations peak")
     args = p.parse_args()
@@ -137,7 +134,7 @@ def main() -> None:
                 print(f"{mode:17s} {kind:9s} {'on' if contacts else 'off':8s} {max(r['vel']):9.3f} {max(r['acc']):9.2f} "
                       f"{max(r['jerk']):10.2f}", flush=True)
     if args.json:
-        args.json.write_text(json.dumps({"envs": args.envs, "steps": args.steps, "rows": rows}, indent=1))
+        write_json(args.json, {"envs": args.envs, "steps": args.steps, "rows": rows})
 
 
 if __name__ == "__main__":

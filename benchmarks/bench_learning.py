@@ -9,22 +9,22 @@ per seed, the training wall-clock and env steps at which the target was reached 
 not, within the budget), and the median over seeds.
 """
 
-import argparse
 import json
 import statistics
 import subprocess
 import sys
 from pathlib import Path
 
+from _common import parser, write_json
+
 
 def main() -> None:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p = parser(__doc__)
     p.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3])
     p.add_argument("--max-minutes", type=float, default=15.0)
     p.add_argument("--device", default="cpu")
     p.add_argument("--config", default="configs/grasp_cube_ppo_cpu.yaml")
     p.add_argument("--out", type=Path, default=Path("outputs/bench_learning"))
-    p.add_argument("--json", type=Path, default=None)
     p.add_argument("extra", nargs="*", help="extra lerobot-grasp-train flags")
     args = p.parse_args()
     rows = []
@@ -43,8 +43,7 @@ def main() -> None:
     result = {"rows": rows, "reached": f"{len(times)}/{len(rows)}",
               "median_wall_s": statistics.median(times) if len(times) == len(rows) else None}
     print(json.dumps({k: v for k, v in result.items() if k != "rows"}))
-    if args.json:
-        args.json.write_text(json.dumps(result, indent=1))
+    write_json(args.json, result)
 
 
 if __name__ == "__main__":

@@ -18,13 +18,14 @@ No videos (``max_episodes_rendered=0``, ``preview_envs=0``), so the figure is st
 end on success or at 125 steps, as in ``lerobot-eval``.  JSON to docs/results/lerobot_eval_<tag>.json.
 """
 
-import argparse
 import json
 import os
 import platform
 import statistics
 import time
 from pathlib import Path
+
+from _common import parser, write_json
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
@@ -67,11 +68,10 @@ def run(path: str, episodes: int, batch: int, level: int, seed: int) -> dict:
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap = parser(__doc__, json=False, repeats=3)
     ap.add_argument("--episodes", type=int, default=50)
     ap.add_argument("--batch", type=int, default=50)
     ap.add_argument("--level", type=int, default=0)
-    ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--paths", nargs="+", default=["batched", "per_env_sync", "per_env_async"])
     ap.add_argument("--tag", default="2core")
     args = ap.parse_args()
@@ -97,7 +97,7 @@ def main() -> None:
         "args": vars(args), "rows": rows, "summary": summary,
     }
     dest = REPO / "docs" / "results" / f"lerobot_eval_{args.tag}.json"
-    dest.write_text(json.dumps(out, indent=1))
+    write_json(dest, out)
     print(json.dumps(summary, indent=1))
     print(f"wrote {dest}")
 

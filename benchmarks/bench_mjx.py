@@ -11,21 +11,19 @@ Reports physics steps/s after compilation, and the compile time.
 
 from __future__ import annotations
 
-import argparse
 import json
 import re
 import time
-from pathlib import Path
 
 import numpy as np
+from _common import parser, write_json
 
 
 def main() -> None:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p = parser(__doc__)
     p.add_argument("--num-envs", type=int, nargs="+", default=[1024, 4096, 16384])
     p.add_argument("--level", type=int, default=0, help="0: parked distractors removed from the scene; 3: five on the table")
     p.add_argument("--steps", type=int, default=20, help="env steps per timing")
-    p.add_argument("--json", type=Path, default=None)
     args = p.parse_args()
 
     import jax
@@ -89,8 +87,7 @@ def main() -> None:
                "cube_z_mean": float(np.asarray(batch.qpos[:, 9 + 2]).mean())}
         results["rows"].append(row)
         print(json.dumps(row), flush=True)
-    if args.json:
-        args.json.write_text(json.dumps(results, indent=1))
+    write_json(args.json, results)
 
 
 if __name__ == "__main__":

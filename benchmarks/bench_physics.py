@@ -13,17 +13,15 @@ cube at 0.9x the joint-1 limit (the cube is pushed, not passed through).
 
 from __future__ import annotations
 
-import argparse
-import json
 import math
 import os
 import platform
 import statistics
 import time
-from pathlib import Path
 
 import mujoco
 import numpy as np
+from _common import parser, write_json
 
 import lerobot_grasp.envs.vector_env as ve
 from lerobot_grasp.envs.scene import HOME_QPOS, ObjectSpec, SceneSpec, build_model
@@ -142,9 +140,8 @@ def contact_checks(s: dict) -> dict:
 
 
 def main() -> None:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p = parser(__doc__)
     p.add_argument("--envs", type=int, default=512)
-    p.add_argument("--json", type=Path, default=None)
     args = p.parse_args()
     rows = {}
     for name, s in SETTINGS.items():
@@ -161,9 +158,7 @@ def main() -> None:
         for level in (0, 3):
             r[f"level{level}"]["time_ratio_vs_dt0.005"] = r[f"level{level}"]["us_per_env_step"] / base[f"level{level}"]["us_per_env_step"]
     report = {"machine": f"{platform.node()} ({os.cpu_count()} cores)", "envs": args.envs, "rows": rows}
-    if args.json:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(report, indent=1))
+    write_json(args.json, report)
 
 
 if __name__ == "__main__":

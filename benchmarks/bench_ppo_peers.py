@@ -10,12 +10,13 @@ seeds; a run that misses the target within the budget counts as the budget), env
 median seconds per PPO update (update throughput: samples per second through the update).
 """
 
-import argparse
 import json
 import statistics
 import subprocess
 import sys
 from pathlib import Path
+
+from _common import parser, write_json
 
 HERE = Path(__file__).resolve().parent
 
@@ -26,13 +27,12 @@ def run(cmd: list[str], summary: Path) -> dict:
 
 
 def main() -> None:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p = parser(__doc__)
     p.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3])
     p.add_argument("--max-minutes", type=float, default=15.0)
     p.add_argument("--device", default="cpu")
     p.add_argument("--config", default="configs/grasp_cube_ppo_cpu.yaml")
     p.add_argument("--out", type=Path, default=Path("outputs/bench_ppo_peers"))
-    p.add_argument("--json", type=Path, default=None)
     p.add_argument("--only", choices=["ours", "rsl_rl"], default=None)
     args = p.parse_args()
     rows = []
@@ -72,8 +72,7 @@ def main() -> None:
         result["ratio_update_s_ours_over_rsl_rl"] = (result["ours"]["median_update_s"]
                                                      / result["rsl_rl"]["median_update_s"])
     print(json.dumps({k: v for k, v in result.items() if k != "rows"}, indent=1))
-    if args.json:
-        args.json.write_text(json.dumps(result, indent=1))
+    write_json(args.json, result)
 
 
 if __name__ == "__main__":

@@ -6,11 +6,10 @@
 For each mode the scripted expert (a cheap policy, so the figure is the recorder's) records
 ``--episodes`` GraspCube episodes (125 frames each) into a fresh LeRobotDataset through the same
 code as the CLI; the breakdown separates rollout (physics + policy + rendering) from writing
-(parquet, PNG staging, video encoding, atomic commit).  JSON to docs/results/bench_record_<tag>.json.
+(parquet, PNG staging, video encoding, atomic commit).  JSON to docs/results/bench_record_<tag>.json
+(or ``--json``).
 """
 
-import argparse
-import json
 import os
 import platform
 import tempfile
@@ -19,8 +18,10 @@ from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
+from _common import parser, write_json  # noqa: E402
+
 import lerobot_grasp.plugin  # noqa: E402,F401
-from lerobot_grasp.datasets.recorder import Recorder, RecordSettings, make_env  # noqa: E402
+from lerobot_grasp.datasets.recorder import Recorder, RecordSettings  # noqa: E402
 from lerobot_grasp.envs.configs import GraspCubeEnv  # noqa: E402
 from lerobot_grasp.eval.evaluate import LeRobotPolicyRunner  # noqa: E402
 
@@ -49,7 +50,7 @@ def bench(mode: str, episodes: int, num_envs: int, size: int, workdir: Path) -> 
     env_cfg = GraspCubeEnv(obs_type="pixels_state" if mode == "cameras" else "state", image_size=size,
                            curriculum_level=2)
     runner = LeRobotPolicyRunner.from_type("grasp_expert", env_cfg)
-    env = make_env(env_cfg, num_envs)
+    env = env_cfg.make_batched(num_envs)
     settings = RecordSettings(repo_id="bench/record", root=workdir / mode, num_episodes=episodes, num_envs=num_envs)
     rec = TimedRecorder(env, runner, settings, env_cfg=env_cfg)
     t = time.perf_counter()
@@ -67,7 +68,7 @@ def bench(mode: str, episodes: int, num_envs: int, size: int, workdir: Path) -> 
 
 
 def main() -> None:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p = parser(__doc__)
     p.add_argument("--episodes", type=int, default=32)
     p.add_argument("--num-envs", type=int, default=16)
     p.add_argument("--size", type=int, default=128)
@@ -81,10 +82,9 @@ def main() -> None:
             r = rows[-1]
             print(f"{mode:8s} {r['frames_per_s']:8.1f} frames/s  (rollout {r['rollout_frames_per_s']:.0f} frames/s, "
                   f"write {r['write_s']:.1f} s of {r['wall_s']:.1f} s, {r['dataset_mb']} MB)")
-    out = REPO / "docs" / "results" / f"bench_record_{args.tag}.json"
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps({"machine": {"cpus": os.cpu_count(), "platform": platform.platform()},
-                               "args": vars(args), "results": rows}, indent=1))
+    out = args.json or REPO / "docs" / "results" / f"bench_record_{args.tag}.json"
+    write_json(out, {"machine": {"cpus": os.cpu_count(), "platform": platform.platform()},
+                     "args": vars(args), "results": rows})
     print(f"wrote {out}")
 
 

@@ -13,22 +13,22 @@ throughput, and the figure shows the cost of the extra processes and all-reduces
 parameters are identical after every update (the trainer raises otherwise).
 """
 
-import argparse
 import json
 import subprocess
 import sys
 from pathlib import Path
 
+from _common import parser, write_json
+
 
 def main() -> None:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p = parser(__doc__)
     p.add_argument("--ks", type=int, nargs="+", default=[1, 2, 4])
     p.add_argument("--config", default="configs/grasp_cube_ppo.yaml")
     p.add_argument("--iterations", type=int, default=30)
     p.add_argument("--device", default="cpu")
     p.add_argument("--backend", default=None, help="nccl | gloo (default: the trainer's)")
     p.add_argument("--out", type=Path, default=Path("outputs/bench_scaling"))
-    p.add_argument("--json", type=Path, default=None)
     p.add_argument("extra", nargs="*", help="extra lerobot-grasp-train flags")
     args = p.parse_args()
     rows = []
@@ -55,8 +55,7 @@ def main() -> None:
     result = {"config": args.config, "device": args.device, "backend": args.backend, "iterations": args.iterations,
               "rows": rows}
     print(json.dumps(result, indent=1))
-    if args.json:
-        args.json.write_text(json.dumps(result, indent=1))
+    write_json(args.json, result)
 
 
 if __name__ == "__main__":

@@ -18,13 +18,14 @@ time to the target and success, and a plot of the spread.
 
 from __future__ import annotations
 
-import argparse
 import json
 import statistics
 import subprocess
 import sys
 import time
 from pathlib import Path
+
+from _common import parser, write_json
 
 EVAL_SEED = 1_000_000
 
@@ -92,7 +93,7 @@ def plot(rows: list[dict], path: Path, budget_s: float) -> None:
 
 
 def main() -> None:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p = parser(__doc__, plot=True)
     p.add_argument("--seeds", type=int, nargs="+", default=list(range(100, 110)))
     p.add_argument("--max-minutes", type=float, default=15.0)
     p.add_argument("--target", type=float, default=0.99, help="in-training evaluation at which training stops")
@@ -100,8 +101,6 @@ def main() -> None:
     p.add_argument("--episodes", type=int, default=100)
     p.add_argument("--config", default="configs/grasp_cube_ppo_cpu.yaml")
     p.add_argument("--out", type=Path, default=Path("outputs/bench_seed_sweep"))
-    p.add_argument("--json", type=Path, default=None)
-    p.add_argument("--plot", type=Path, default=None)
     p.add_argument("extra", nargs="*", help="extra lerobot-grasp-train flags")
     args = p.parse_args()
     rows = []
@@ -119,8 +118,7 @@ def main() -> None:
               "median_lerobot_eval_success": statistics.median(succ), "worst_lerobot_eval_success": min(succ),
               "rows": rows}
     print(json.dumps({k: v for k, v in report.items() if k != "rows"}, indent=1))
-    if args.json:
-        args.json.write_text(json.dumps(report, indent=1))
+    write_json(args.json, report)
     if args.plot:
         plot(rows, args.plot, args.max_minutes * 60)
 

@@ -12,13 +12,10 @@ subprocess of this same run.
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
-import platform
 import statistics
 import subprocess
-import sys
 import time
 from pathlib import Path
 
@@ -26,8 +23,9 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 import gymnasium as gym  # noqa: E402
 import numpy as np  # noqa: E402
+from _common import cpu_model, parser, write_json  # noqa: E402
 
-import lerobot_grasp  # noqa: E402,F401
+import lerobot_grasp  # noqa: E402,F401  (gym ids)
 
 HERE = Path(__file__).resolve().parent
 PEER_PY = HERE / "peers" / ".venv-gym-hil" / "bin" / "python"
@@ -67,14 +65,12 @@ def bench_peer(mode: str, steps: int, repeats: int) -> dict | None:
 
 
 def main() -> None:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p = parser(__doc__, repeats=5)
     p.add_argument("--steps", type=int, default=2000)
-    p.add_argument("--repeats", type=int, default=5)
     p.add_argument("--pixel-steps", type=int, default=300)
     p.add_argument("--peer-pixel-steps", type=int, default=40)
-    p.add_argument("--json", type=Path, default=None)
     args = p.parse_args()
-    results = {"machine": f"{platform.node()} ({os.cpu_count()} cpus, {platform.processor() or platform.machine()})"}
+    results = {"machine": f"{os.uname().nodename} ({os.cpu_count()} cpus, {cpu_model()})"}
     results["ours_state"] = bench_ours("state", args.steps, args.repeats)
     results["peer_state"] = bench_peer("state", args.steps, args.repeats)
     results["ours_state_level3"] = bench_ours("state", args.steps, args.repeats, level=3)
@@ -92,8 +88,7 @@ def main() -> None:
     l3 = results["ours_state_level3"]
     print(f"| state, level 3 (5 distractors on the table) | {l3['steps_per_s_median']:.0f} | "
           f"{l3['sim_s_per_wall_s_median']:.1f} | | | {l3['sim_s_per_wall_s_median'] / results['peer_state']['sim_s_per_wall_s_median']:.1f}x |")
-    if args.json:
-        args.json.write_text(json.dumps(results, indent=1))
+    write_json(args.json, results)
 
 
 if __name__ == "__main__":

@@ -18,12 +18,13 @@ the training success rate per level, the curriculum level, against training wall
 steps; and the first time the evaluation reached 50% / 80%.
 """
 
-import argparse
 import json
 import os
 import subprocess
 import sys
 from pathlib import Path
+
+from _common import parser, write_json
 
 THRESHOLDS = (0.5, 0.8)
 
@@ -77,15 +78,8 @@ def plot(rows: list[dict], path: Path) -> None:
     plt.close(fig)
 
 
-def _write(path: Path, rows: list[dict]) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(".tmp")
-    tmp.write_text(json.dumps({"runs": rows}, indent=1))
-    tmp.replace(path)
-
-
 def main() -> None:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p = parser(__doc__, plot=True)
     p.add_argument("--from-state", type=Path, nargs="*", default=[], help="trainer_state*.json of finished runs")
     p.add_argument("--seeds", type=int, nargs="*", default=[])
     p.add_argument("--max-minutes", type=float, default=5.0)
@@ -94,8 +88,6 @@ def main() -> None:
     p.add_argument("--eval-freq", type=int, default=10, help="iterations between the in-training stack-3 evaluations")
     p.add_argument("--include", type=Path, nargs="*", default=[],
                    help="summary JSONs written by this script earlier: their runs are kept in the output")
-    p.add_argument("--json", type=Path, default=None)
-    p.add_argument("--plot", type=Path, default=None)
     p.add_argument("extra", nargs="*", help="extra lerobot-grasp-train flags")
     args = p.parse_args()
     if not args.from_state and not args.seeds and not args.include:
@@ -117,12 +109,10 @@ def main() -> None:
         subprocess.run(cmd, check=True, env=dict(os.environ, MUJOCO_GL=os.environ.get("MUJOCO_GL", "egl")))
         state = out / "checkpoints" / "last" / "training_state" / "trainer_state.json"
         rows.append(summarise(json.loads(state.read_text())["history"], f"seed{seed}"))
-        if args.json:  # keep what is done so far if a later seed is interrupted
-            _write(args.json, rows)
+        write_json(args.json, {"runs": rows})  # keep what is done so far if a later seed is interrupted
     for r in rows:
         print(json.dumps({k: v for k, v in r.items() if k != "curve"}), flush=True)
-    if args.json:
-        _write(args.json, rows)
+    write_json(args.json, {"runs": rows})
     if args.plot:
         args.plot.parent.mkdir(parents=True, exist_ok=True)
         plot(rows, args.plot)

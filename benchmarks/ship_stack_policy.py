@@ -10,15 +10,13 @@ learning_curve_seed<s>.png.  The model card states what was reached, whatever it
 import argparse
 import json
 import shutil
-import sys
 import tarfile
 import tempfile
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from bench_stack_learning import summarise  # noqa: E402
+from bench_stack_learning import summarise  # benchmarks/, the script's folder, is on sys.path
 
-from lerobot_grasp.datasets import cards  # noqa: E402
+from lerobot_grasp.datasets import cards
 
 STACK_DATA = cards.RL_NO_DATASET + (" An auxiliary behaviour-cloning term labels the learner's own states with "
                                     "the scripted `stack_expert` (no recorded demonstrations).")
