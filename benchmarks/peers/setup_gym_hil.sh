@@ -5,17 +5,20 @@ set -euo pipefail
 HERE="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 VENV="$HERE/.venv-gym-hil"
 
+# A working Python 3.12: $PYTHON, else python3.12 on PATH, else uv's, else pyenv's (a pyenv shim
+# for a version that is installed but not selected fails --version, so every candidate is tried).
 find_py312() {
-  if python3.12 --version >/dev/null 2>&1; then command -v python3.12; return 0; fi
   local p
-  for p in /root/.pyenv/versions/3.12*/bin/python3.12; do
-    if [ -x "$p" ] && "$p" --version >/dev/null 2>&1; then echo "$p"; return 0; fi
+  for p in "${PYTHON:-}" "$(command -v python3.12 || true)" "$(uv python find 3.12 2>/dev/null || true)" \
+           "$(pyenv prefix 3.12 2>/dev/null | head -1 || true)/bin/python3.12"; do
+    if [ -n "$p" ] && [ -x "$p" ] && "$p" -c 'import sys; assert sys.version_info[:2] == (3, 12)' 2>/dev/null; then
+      echo "$p"; return 0
+    fi
   done
-  uv python find 3.12 2>/dev/null && return 0
   return 1
 }
 
-PY="$(find_py312)" || { echo "error: no python3.12 found" >&2; exit 1; }
+PY="$(find_py312)" || { echo "error: no Python 3.12 found (set PYTHON=/path/to/python3.12)" >&2; exit 1; }
 echo "using python: $PY"
 
 if [ ! -x "$VENV/bin/python" ]; then
