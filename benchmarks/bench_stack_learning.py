@@ -2,7 +2,7 @@
 
 Two modes, one JSON (``--json``) and one figure (``--plot``):
 
-* summarise finished runs (what the GPU machine produced with benchmarks/device_stack.sh)::
+* summarise finished runs (what the StackBlocks job of docs/BENCHMARKS.md produced on the GPU machine)::
 
       python benchmarks/bench_stack_learning.py --from-state OUT/trainer_state_seed1.json \\
           OUT/trainer_state_seed2.json --json docs/results/stack_learning_gpu.json \\
