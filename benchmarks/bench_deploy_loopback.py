@@ -84,7 +84,7 @@ def rehearsal(export_dir: Path, seed: int, episodes: int, level: int, backend: s
 
 
 def main() -> None:
-    ap = parser(__doc__, json=False, seed=1000, description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap = parser(None, json=False, seed=1000, description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--policy", default=str(ROOT / "policies" / "grasp_cube_ppo"))
     ap.add_argument("--episodes", type=int, default=50)
     ap.add_argument("--level", type=int, default=3)
