@@ -152,7 +152,7 @@ def main() -> None:
     import draccus
 
     from lerobot_grasp import plugin  # noqa: F401  (registers env and policy types)
-    from lerobot_grasp.scripts.train import TrainPPOConfig, _make_env
+    from lerobot_grasp.scripts.train import TrainPPOConfig
 
     with draccus.config_type("yaml"):
         cfg = draccus.parse(TrainPPOConfig, config_path=args.config_path,
@@ -160,8 +160,8 @@ def main() -> None:
     cfg.validate()
     torch.manual_seed(args.seed)
     pcfg = cfg.policy
-    env = _make_env(cfg, cfg.num_envs)
-    eval_env = _make_env(cfg, cfg.eval_episodes, autoreset=False)
+    env = cfg.env.make_batched(cfg.num_envs, autoreset=True, num_threads=cfg.num_threads)
+    eval_env = cfg.env.make_batched(cfg.eval_episodes, num_threads=cfg.num_threads)
     curriculum = SuccessCurriculum(cfg.curriculum, len(env.cfg.levels))
     venv = GraspCubeRslRlEnv(env, curriculum, pcfg.reward_scale, args.seed, args.device)
     runner = OnPolicyRunner(venv, rsl_rl_train_cfg(pcfg), log_dir=None, device=args.device)

@@ -15,7 +15,6 @@ import logging
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import draccus
 from lerobot.configs import parser
 from lerobot.configs.policies import PreTrainedConfig
 from lerobot.envs.configs import EnvConfig
@@ -95,7 +94,8 @@ def make_runner(policy_cfg, env_cfg):
 
 
 def record(cfg: RecordConfig) -> dict:
-    from lerobot_grasp.datasets.recorder import Recorder, RecordSettings, command_line, make_env
+    from lerobot_grasp.datasets.cards import command_line
+    from lerobot_grasp.datasets.recorder import Recorder, RecordSettings
 
     runner = make_runner(cfg.policy, cfg.env)
     policy_name = str(cfg.policy.pretrained_path) if cfg.policy.pretrained_path else f"policy.type={cfg.policy.type}"
@@ -105,7 +105,7 @@ def record(cfg: RecordConfig) -> dict:
         resume=cfg.resume, image_writer_threads=cfg.dataset.image_writer_threads,
         provenance={"policy": policy_name, "policy_type": cfg.policy.type, "command": command_line()},
     )
-    env = make_env(cfg.env, cfg.num_envs, cfg.num_threads)
+    env = cfg.env.make_batched(cfg.num_envs, num_threads=cfg.num_threads)
     try:
         summary = Recorder(env, runner, settings, env_cfg=cfg.env).run(progress=cfg.progress_bar)
     finally:

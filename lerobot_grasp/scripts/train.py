@@ -158,7 +158,7 @@ def train(cfg: TrainPPOConfig) -> Path:
     runner.learn(out, _train_config_json(cfg), processors)
     if runner.dist.is_main and cfg.policy.push_to_hub:  # --policy.push_to_hub=true --policy.repo_id=user/name
         from lerobot_grasp.datasets.hub import policy_card, push_policy
-        from lerobot_grasp.datasets.recorder import command_line
+        from lerobot_grasp.datasets.cards import command_line
 
         pretrained = (out / "checkpoints" / "last" / "pretrained_model").resolve()
         card = policy_card(pretrained, cfg.policy.repo_id, command=command_line())
