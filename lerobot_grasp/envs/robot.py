@@ -37,6 +37,7 @@ import mujoco
 import numpy as np
 
 from lerobot_grasp.envs.engine import BatchedSim
+from lerobot_grasp.envs.names import Layout, action_names, robot_layout
 from lerobot_grasp.envs.table_wall import TableWall
 from lerobot_grasp.envs.scene import (
     ARM_KP,
@@ -98,12 +99,12 @@ def limit_braking(target_q: np.ndarray, v: np.ndarray, a_max: np.ndarray, dt: fl
 def action_dim(action_mode: str) -> int:
     if action_mode not in ACTION_MODES:
         raise ValueError(f"unknown action_mode {action_mode!r}; choose one of {ACTION_MODES}")
-    return {"ee_delta": 7, "ee_delta_pos": 4, "ee_delta_pos_yaw": 5}.get(action_mode, 8)
+    return len(action_names(action_mode))
 
 
 def robot_state_dim(action_mode: str) -> int:
     """Length of ``agent_pos``: q (7), dq (7), gripper opening (1), fingertips (6), last action."""
-    return 7 + 7 + 1 + 6 + action_dim(action_mode)
+    return robot_layout(action_mode).dim
 
 
 def normalize_joint_pos(q: np.ndarray) -> np.ndarray:
@@ -138,6 +139,8 @@ class PandaController:
         self.sim = sim
         self.action_mode = action_mode
         self.action_dim = action_dim(action_mode)
+        #: What :meth:`observe` writes (``agent_pos``), in order: :func:`~lerobot_grasp.envs.names.robot_layout`.
+        self.obs_layout: Layout = robot_layout(action_mode)
         self.control_dt = control_dt
         if not 0 < joint_speed_scale <= 1 or not 0 < joint_acc_scale <= 1:
             raise ValueError(
@@ -323,13 +326,13 @@ class PandaController:
 
     # ------------------------------------------------------------------ observation
     def observe(self) -> np.ndarray:
-        """``agent_pos``: q (7), dq (7), gripper opening [m] (1), fingertips xyz (6), last action."""
+        """``agent_pos`` in ``obs_layout`` order: q (7), dq (7), gripper opening [m] (1), fingertips xyz (6), last action."""
         sim = self.sim
         q = sim.qpos[:, self.arm_qadr]
         dq = sim.qvel[:, self.arm_dadr]
         opening = sim.qpos[:, self.finger_qadr].sum(axis=1, keepdims=True)
         tips = sim.site_xpos[:, self.fingertip_sites].reshape(sim.num_envs, 6)
-        return np.concatenate([q, dq, opening, tips, self.last_action], axis=1)
+        return self.obs_layout.join(q, dq, opening, tips, self.last_action)
 
     def tcp_pos(self) -> np.ndarray:
         return self.sim.site_xpos[:, self.tcp_site]

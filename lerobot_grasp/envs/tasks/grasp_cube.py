@@ -22,6 +22,7 @@ import numpy as np
 
 from lerobot_grasp.envs import rng
 from lerobot_grasp.envs.engine import BatchedSim
+from lerobot_grasp.envs.names import Layout
 from lerobot_grasp.envs.robot import PandaController, quat_canonical, yaw_quat
 from lerobot_grasp.envs.scene import FINGER_RANGE, HOME_QPOS, PHYSICS_DT, ObjectSpec, SceneSpec
 
@@ -169,12 +170,20 @@ def check_level(level, num_levels: int) -> None:
         )
 
 
+#: ``environment_state`` of GraspCube (:func:`object_observation`).
+ENV_LAYOUT = Layout(
+    ("cube.pos", ["cube.x", "cube.y", "cube.z"]),
+    ("cube.quat", ["cube.qw", "cube.qx", "cube.qy", "cube.qz"]),
+    ("cube_minus_tcp", [f"cube_minus_tcp.{a}" for a in "xyz"]),
+)
+
+
 def object_observation(pos: np.ndarray, quat: np.ndarray, tcp: np.ndarray) -> np.ndarray:
-    """``environment_state`` from the cube pose (base frame, quat w x y z) and the TCP position.
+    """``environment_state`` (:data:`ENV_LAYOUT`) from the cube pose (base frame, quat w x y z) and the TCP position.
 
     Shared with the real-robot adapter (``lerobot_grasp.deploy.adapter``).
     """
-    return np.concatenate([pos, quat_canonical(quat), pos - tcp], axis=1)
+    return ENV_LAYOUT.join(pos, quat_canonical(quat), pos - tcp)
 
 
 # ----------------------------------------------------------------------------- the task
@@ -192,14 +201,13 @@ class GraspCubeTask:
     """Reset distribution, object observation, reward and success of GraspCube, batch-first."""
 
     description = TASK_DESCRIPTION
-    env_state_dim = 10  # cube pos (3), quat (4), cube - TCP (3)
+    #: ``environment_state`` (what :meth:`observe` writes): cube position, quaternion, cube - TCP.
+    #: Its names are those of the datasets, the LeRobot descriptor and the ROS 2 adapter.
+    env_layout = ENV_LAYOUT
+    env_state_names = ENV_LAYOUT.names
+    env_state_dim = ENV_LAYOUT.dim
     #: ``lerobot-grasp-eval`` / LeRobot ``info["metrics"]``: name -> info key ("happened in the episode").
     eval_metrics = {"success": "is_success", "grasp": "is_grasped", "lift": "is_lifted", "hold": "is_held"}
-    #: Names of the ``environment_state`` components (datasets, LeRobot descriptor, ROS 2 adapter).
-    env_state_names = (
-        ["cube.x", "cube.y", "cube.z", "cube.qw", "cube.qx", "cube.qy", "cube.qz"]
-        + [f"cube_minus_tcp.{a}" for a in "xyz"]
-    )
 
     def __init__(self, cfg: GraspCubeConfig) -> None:
         cfg.validate()

@@ -38,6 +38,7 @@ import numpy as np
 
 from lerobot_grasp.envs import rng
 from lerobot_grasp.envs.engine import BatchedSim
+from lerobot_grasp.envs.names import Layout
 from lerobot_grasp.envs.robot import PandaController, quat_canonical, yaw_quat
 from lerobot_grasp.envs.scene import FINGER_RANGE, HOME_QPOS, PHYSICS_DT, ObjectSpec, SceneSpec
 from lerobot_grasp.envs.tasks.grasp_cube import SQUEEZE_COS, check_level
@@ -181,21 +182,26 @@ class StackBlocksTask:
     """Reset distribution, observation, staged reward and success of StackBlocks, batch-first."""
 
     description = TASK_DESCRIPTION
-    #: Per block (red, green, blue): position (3), quaternion (4), position - TCP (3),
-    #: position - its target (3); then the active block: position - TCP (3), position - target (3),
-    #: one-hot of the active block (green, blue, none: tower complete) (3), grasped flag (1).
-    env_state_dim = 3 * 13 + 10
-    env_state_names = [
-        f"{block}{part}"
-        for block in ("red", "green", "blue")
-        for part in (
-            [f".{a}" for a in "xyz"] + [f".q{a}" for a in "wxyz"]
-            + [f"_minus_tcp.{a}" for a in "xyz"] + [f"_minus_target.{a}" for a in "xyz"]
-        )
-    ] + (
-        [f"active_minus_tcp.{a}" for a in "xyz"] + [f"active_minus_target.{a}" for a in "xyz"]
-        + ["active.green", "active.blue", "active.none", "active.grasped"]
+    #: ``environment_state`` (what :meth:`observe` writes): per block (red, green, blue) position (3),
+    #: quaternion (4), position - TCP (3), position - its target (3); then the active block:
+    #: position - TCP (3), position - target (3), one-hot of the active block (green, blue, none:
+    #: tower complete) (3), grasped flag (1).
+    env_layout = Layout(
+        *[
+            (f"{block}{part}", [f"{block}{prefix}.{a}" for a in axes])
+            for block in BLOCKS
+            for part, prefix, axes in (
+                (".pos", "", "xyz"), (".quat", "", ("qw", "qx", "qy", "qz")),
+                ("_minus_tcp", "_minus_tcp", "xyz"), ("_minus_target", "_minus_target", "xyz"),
+            )
+        ],
+        ("active_minus_tcp", [f"active_minus_tcp.{a}" for a in "xyz"]),
+        ("active_minus_target", [f"active_minus_target.{a}" for a in "xyz"]),
+        ("active.onehot", ["active.green", "active.blue", "active.none"]),
+        ("active.grasped", ["active.grasped"]),
     )
+    env_state_names = env_layout.names
+    env_state_dim = env_layout.dim
     #: Task arrays that ``ManipulationVectorEnv.state_dict`` saves for exact resume.
     stateful = ("hold_count", "success", "base_xy", "levels", "fresh", "fresh_held")
     #: ``lerobot-grasp-eval`` metrics: name -> info key (rate of "happened in the episode").
@@ -399,14 +405,12 @@ class StackBlocksTask:
         st = self._state()
         tcp = self.ctl.tcp_pos()
         pos, target = st["pos"], st["target"]
-        per_block = np.concatenate(
-            [pos, self.block_quat(), pos - tcp[:, None], pos - target], axis=2
-        ).reshape(len(pos), -1)
+        per_block = (pos, self.block_quat(), pos - tcp[:, None], pos - target)
         onehot = np.zeros((len(pos), 3))
         onehot[np.arange(len(pos)), np.where(st["done"], 2, st["active"] - 1)] = 1.0
-        return np.concatenate(
-            [per_block, st["a_pos"] - tcp, st["a_pos"] - st["a_target"], onehot, st["a_grasped"][:, None].astype(float)],
-            axis=1,
+        return self.env_layout.join(
+            *[part[:, b] for b in range(len(BLOCKS)) for part in per_block],
+            st["a_pos"] - tcp, st["a_pos"] - st["a_target"], onehot, st["a_grasped"][:, None].astype(float),
         )
 
     # ------------------------------------------------------------------ reward and success
