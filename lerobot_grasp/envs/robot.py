@@ -61,6 +61,8 @@ MAX_TARGET_LEAD = {"joint_vel": 0.3, "ee_delta": 0.1, "ee_delta_pos": 0.1, "ee_d
 #: Box the Cartesian modes keep the commanded TCP in (robot base frame, metres); its floor
 #: keeps the fingertips 1 mm above the table.
 TCP_WORKSPACE = (np.array([0.15, -0.45, 0.013]), np.array([0.85, 0.45, 0.6]))
+#: Default Cartesian step per control step at ``|action| = 1``: TCP [m] and rotation / yaw [rad].
+MAX_EE_STEP, MAX_EE_ROT_STEP = 0.02, 0.1
 #: Hand yaw range of ``ee_delta_pos_yaw`` around the home yaw [rad] (a cube is 90-degree symmetric).
 MAX_YAW = 1.6
 #: Default share of the published velocity limit the setpoint may use: the servo tracks a ramp
@@ -132,8 +134,8 @@ class PandaController:
         control_dt: float = 0.04,
         joint_speed_scale: float = DEFAULT_JOINT_SPEED_SCALE,
         joint_acc_scale: float = 1.0,
-        max_ee_step: float = 0.02,
-        max_ee_rot_step: float = 0.1,
+        max_ee_step: float = MAX_EE_STEP,
+        max_ee_rot_step: float = MAX_EE_ROT_STEP,
         ik_damping: float = 0.05,
     ) -> None:
         self.sim = sim

@@ -13,16 +13,17 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from lerobot_grasp.envs.names import PROPRIO_LAYOUT
 from lerobot_grasp.envs.robot import normalize_joint_pos, orientation_error, rot_z
 from lerobot_grasp.envs.scene import HOME_QPOS
+from lerobot_grasp.envs.tasks.grasp_cube import ENV_LAYOUT
 from lerobot_grasp.policies.experts.ik import BatchedIK
 
 APPROACH, DESCEND, CLOSE, LIFT = 0, 1, 2, 3
 
-# agent_pos layout (see PandaController.observe)
-Q, GRIP = slice(0, 7), 14
-# environment_state layout (see GraspCubeTask.observe)
-CUBE_POS, CUBE_QUAT = slice(0, 3), slice(3, 7)
+# Where it reads agent_pos (the measured part, the same in every action mode) and environment_state.
+Q, GRIP = PROPRIO_LAYOUT.slice("joint.pos"), PROPRIO_LAYOUT.index("gripper.opening")
+CUBE_POS, CUBE_QUAT = ENV_LAYOUT.slice("cube.pos"), ENV_LAYOUT.slice("cube.quat")
 
 
 @dataclass

@@ -18,16 +18,22 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from lerobot_grasp.envs.robot import MAX_YAW
+from lerobot_grasp.envs.names import robot_layout
+from lerobot_grasp.envs.robot import MAX_EE_ROT_STEP, MAX_EE_STEP, MAX_YAW
 from lerobot_grasp.envs.scene import HOME_QPOS, JOINT_LOWER, JOINT_UPPER
+from lerobot_grasp.envs.tasks.stack_blocks import BLOCKS, StackBlocksConfig, StackBlocksTask
 from lerobot_grasp.policies.experts.grasp_cube_expert import cube_yaw, grasp_yaw
 from lerobot_grasp.policies.experts.ik import BatchedIK
 
-# agent_pos layout (PandaController.observe)
-Q, GRIP = slice(0, 7), 14
-# environment_state layout (StackBlocksTask.observe)
-BLOCK_STRIDE = 13
-A_REL_TCP, A_REL_TARGET, A_ONEHOT, A_GRASPED = slice(39, 42), slice(42, 45), slice(45, 48), 48
+# Where it reads agent_pos (in its action mode, ee_delta_pos_yaw) and environment_state.
+_STATE = robot_layout("ee_delta_pos_yaw")
+Q, GRIP, Q7 = _STATE.slice("joint.pos"), _STATE.index("gripper.opening"), _STATE.index("joint7.pos")
+PREV_GRIP = _STATE.index("prev_action.gripper.pos")
+_ENV = StackBlocksTask.env_layout
+BLOCK_POS = [_ENV.slice(f"{b}.pos") for b in BLOCKS]
+BLOCK_QUAT = [_ENV.slice(f"{b}.quat") for b in BLOCKS]
+A_REL_TCP, A_REL_TARGET = _ENV.slice("active_minus_tcp"), _ENV.slice("active_minus_target")
+A_ONEHOT, A_GRASPED = _ENV.slice("active.onehot"), _ENV.index("active.grasped")
 
 
 @dataclass
@@ -42,7 +48,7 @@ class StackExpertParams:
     grasp_tol: float = 0.008  # m, TCP at the block centre -> close
     yaw_tol: float = 0.06  # rad
     open_width: float = 0.07  # m, finger opening needed before descending onto a block
-    block_size: float = 0.05  # m
+    block_size: float = StackBlocksConfig.block_size  # m (the env's default)
     hold_dist: float = 0.02  # m, block centre within this of the TCP when held
     hand_clearance: float = 0.035  # m, a neighbour whose top is this far above the grasped block's
     #: centre can touch the hand's underside (4.8 cm above the TCP)
@@ -53,8 +59,8 @@ class StackExpertParams:
     #: forth (level 2: 0/16 at gain 1.0, 16/16 at 0.5, 11/16 at 0.6; check in
     #: tests/test_stack_blocks.py::test_expert_solves_each_level).
     gain: float = 0.5
-    max_ee_step: float = 0.02  # m, the controller's TCP step at |action| = 1
-    max_rot_step: float = 0.1  # rad, the controller's yaw step at |action| = 1
+    max_ee_step: float = MAX_EE_STEP  # m, the controller's TCP step at |action| = 1
+    max_rot_step: float = MAX_EE_ROT_STEP  # rad, the controller's yaw step at |action| = 1
     yaw_gain: float = 0.3  # below 1: the hand's yaw lags the command, full gain overshoots
     #: The wrist servo turns the hand by at most ~0.04 rad per step; commanding more winds up the
     #: controller's yaw target (which the observation does not show) and overshoots.
@@ -91,7 +97,7 @@ class StackBlocksExpert:
         n = len(a)
         base = grasp_yaw(cube_yaw(quat))
         cands = base[:, None] + np.array([0.0, -np.pi / 2, np.pi / 2])[None]
-        others = np.stack([env_state[:, b * BLOCK_STRIDE : b * BLOCK_STRIDE + 3] for b in range(3)], axis=1)
+        others = np.stack([env_state[:, sl] for sl in BLOCK_POS], axis=1)
         d = others[:, :, :2] - a[:, None, :2]
         dist = np.linalg.norm(d, axis=2)
         # Only blocks that reach above the hand's underside at the grasp (~5 cm above the TCP),
@@ -118,10 +124,9 @@ class StackBlocksExpert:
         onehot = env_state[:, A_ONEHOT]
         done = onehot[:, 2] > 0.5
         active = np.where(onehot[:, 1] > 0.5, 2, 1)  # green = 1, blue = 2
-        off = active[:, None] * BLOCK_STRIDE
-        rows = np.arange(n)[:, None]
-        a = env_state[rows, off + np.arange(3)]
-        quat = env_state[rows, off + 3 + np.arange(4)]
+        rows = np.arange(n)
+        a = np.stack([env_state[:, sl] for sl in BLOCK_POS], axis=1)[rows, active]
+        quat = np.stack([env_state[:, sl] for sl in BLOCK_QUAT], axis=1)[rows, active]
         tcp = a - env_state[:, A_REL_TCP]
         target = a - env_state[:, A_REL_TARGET]
         opening = agent_pos[:, GRIP]
@@ -129,7 +134,7 @@ class StackBlocksExpert:
         # block between them (the force flag can flicker while the hand accelerates).
         between = np.linalg.norm(a - tcp, axis=1) < p.hold_dist
         width_ok = (opening > p.block_size - 0.012) & (opening < p.block_size + 0.006)
-        grasped = (env_state[:, A_GRASPED] > 0.5) | (between & width_ok & (agent_pos[:, -1] < 0))
+        grasped = (env_state[:, A_GRASPED] > 0.5) | (between & width_ok & (agent_pos[:, PREV_GRIP] < 0))
         yaw = self.hand_yaw(agent_pos[:, Q])
 
         goal = tcp.copy()
@@ -162,7 +167,7 @@ class StackBlocksExpert:
         #    down, then close.  Fingers not yet open (just released, or a missed grasp): open
         #    and rise in place first, so the hand never drags a block sideways.
         approach = ~grasped & ~done & ~placed
-        want_yaw = self._grasp_yaw(env_state, active, a, quat, yaw, agent_pos[:, 6])
+        want_yaw = self._grasp_yaw(env_state, active, a, quat, yaw, agent_pos[:, Q7])
         yaw_ok = np.abs(want_yaw - yaw) < p.yaw_tol
         d_xy = np.linalg.norm(tcp[:, :2] - a[:, :2], axis=1)
         above = a + z * p.approach_height
