@@ -22,12 +22,15 @@ from pathlib import Path
 
 import numpy as np
 import torch
+from lerobot.utils.constants import OBS_ENV_STATE, OBS_STATE
 from torch import nn
+
+from lerobot_grasp.policies.grasp_ppo.modeling_grasp_ppo import flatten_obs, split_obs
 
 EXPORT_META = "export.json"
 TORCHSCRIPT_FILE = "policy.pt"
 ONNX_FILE = "policy.onnx"
-INPUT_NAMES = ("observation.state", "observation.environment_state")
+INPUT_NAMES = (OBS_STATE, OBS_ENV_STATE)
 PARITY_TOL = 1e-5
 
 
@@ -40,7 +43,7 @@ class ExportedActor(nn.Module):
         self.dims = dims
 
     def forward(self, state: torch.Tensor, env_state: torch.Tensor) -> torch.Tensor:
-        obs = torch.cat([state, env_state], dim=-1)
+        obs = flatten_obs(dict(zip(INPUT_NAMES, (state, env_state))), INPUT_NAMES)
         return torch.clamp(self.model.actor(self.model.normalize(obs)), -1.0, 1.0)
 
 
@@ -80,14 +83,14 @@ def sample_observations(policy, n: int = 256, seed: int = 0) -> list[np.ndarray]
     """Observations to check parity on: the policy's normaliser mean +- 3 std (its training range)."""
     rng = np.random.default_rng(seed)
     norm = policy.model.obs_norm
-    dims = [policy.config.input_features[k].shape[0] for k in policy.obs_keys]
+    dims = policy.obs_dims
     if hasattr(norm, "mean"):
         mean = norm.mean.numpy()
         std = np.sqrt(norm.var.numpy())
     else:
         mean, std = np.zeros(sum(dims)), np.ones(sum(dims))
     x = (mean + std * rng.uniform(-3, 3, (n, sum(dims)))).astype(np.float32)
-    return list(np.split(x, np.cumsum(dims)[:-1], axis=1))
+    return split_obs(x, dims)
 
 
 def reference_action(policy, inputs: list[np.ndarray]) -> np.ndarray:
@@ -100,7 +103,7 @@ def export_policy(policy_path: str | Path, output_dir: str | Path, formats=("tor
     policy, env = load_policy(policy_path)
     if list(policy.obs_keys) != list(INPUT_NAMES):
         raise ValueError(f"expected a policy reading {INPUT_NAMES}, this one reads {policy.obs_keys}")
-    dims = [policy.config.input_features[k].shape[0] for k in policy.obs_keys]
+    dims = policy.obs_dims
     wrapper = ExportedActor(policy.model, dims).eval()
     inputs = sample_observations(policy)
     ref = reference_action(policy, inputs)

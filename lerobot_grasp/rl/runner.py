@@ -33,6 +33,7 @@ from safetensors.numpy import load_file as load_np, save as save_np_bytes
 from safetensors.torch import load_file as load_pt, save_file as save_pt
 
 from lerobot_grasp.envs.curriculum import SuccessCurriculum
+from lerobot_grasp.policies.grasp_ppo.modeling_grasp_ppo import ENV_OBS_KEYS, flatten_obs, split_obs
 from lerobot_grasp.rl.ppo import PPO, TrainingDiverged
 from lerobot_grasp.rl.storage import RolloutStorage
 
@@ -134,8 +135,8 @@ class PPORunner:
 
     # ------------------------------------------------------------------ helpers
     def _flat(self, obs: dict) -> torch.Tensor:
-        parts = [obs["agent_pos"], obs["environment_state"]][: len(self.policy.obs_keys)]
-        x = torch.from_numpy(np.concatenate(parts, axis=1)).to(self.device, torch.float32)
+        keys = self.policy.obs_keys
+        x = flatten_obs({k: torch.from_numpy(obs[ENV_OBS_KEYS[k]]) for k in keys}, keys).to(self.device)
         if not torch.isfinite(x).all():
             raise TrainingDiverged("the environment returned a NaN/inf observation")
         return x
@@ -143,7 +144,7 @@ class PPORunner:
     def expert_actions(self, obs: torch.Tensor) -> torch.Tensor:
         """The scripted expert's actions on flat observations (agent_pos | environment_state)."""
         x = obs.detach().cpu().double().numpy()
-        a = self.expert.act(x[:, : self.agent_dim], x[:, self.agent_dim :])
+        a = self.expert.act(*split_obs(x, self.policy.obs_dims))
         if a.shape != (len(x), self.policy.action_dim):
             raise ValueError(
                 f"expert {self.cfg.expert!r} returned actions of shape {a.shape[1:]}, the policy acts in "

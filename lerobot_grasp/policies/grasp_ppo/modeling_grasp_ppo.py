@@ -11,15 +11,33 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping, Sequence
 
 import torch
 from lerobot.policies.pretrained import PreTrainedPolicy
-from lerobot.utils.constants import ACTION
+from lerobot.utils.constants import ACTION, OBS_ENV_STATE, OBS_STATE
 from torch import Tensor, nn
 
 from lerobot_grasp.policies.grasp_ppo.configuration_grasp_ppo import GraspPPOConfig
 
 _ACT = {"elu": nn.ELU, "relu": nn.ReLU, "tanh": nn.Tanh, "silu": nn.SiLU}
+
+#: LeRobot observation feature -> the env's observation key (``ManipulationVectorEnv``'s obs dict).
+ENV_OBS_KEYS = {OBS_STATE: "agent_pos", OBS_ENV_STATE: "environment_state"}
+
+
+def flatten_obs(obs: Mapping[str, Tensor], keys: Sequence[str]) -> Tensor:
+    """The actor-critic's input: the vector observations ``keys`` of ``obs``, float32, concatenated
+    in that order (``GraspPPOConfig.observation_keys``: ``observation.state`` then
+    ``observation.environment_state``).  The one flattening of the PPO runner, the policy and the
+    exported actor (tensor-only, so it traces)."""
+    return torch.cat([obs[k].float() for k in keys], dim=-1)
+
+
+def split_obs(flat, dims: Sequence[int]) -> list:
+    """Inverse of :func:`flatten_obs` on the last axis (tensor or array): one part per key of size ``dims``."""
+    bounds = [sum(dims[:i]) for i in range(len(dims) + 1)]
+    return [flat[..., a:b] for a, b in zip(bounds[:-1], bounds[1:])]
 
 
 def mlp(in_dim: int, hidden: list[int], out_dim: int, activation: str) -> nn.Sequential:
@@ -101,9 +119,10 @@ class GraspPPOPolicy(PreTrainedPolicy):
         super().__init__(config)
         config.validate_features()
         self.obs_keys = config.observation_keys
-        obs_dim = sum(config.input_features[k].shape[0] for k in self.obs_keys)
+        #: Size of each of ``obs_keys`` (the parts of the flat observation, in order).
+        self.obs_dims = [config.input_features[k].shape[0] for k in self.obs_keys]
         self.action_dim = config.action_feature.shape[0]
-        self.model = ActorCritic(obs_dim, self.action_dim, config)
+        self.model = ActorCritic(sum(self.obs_dims), self.action_dim, config)
 
     def get_optim_params(self) -> dict:
         return self.parameters()
@@ -115,7 +134,7 @@ class GraspPPOPolicy(PreTrainedPolicy):
         missing = [k for k in self.obs_keys if k not in batch]
         if missing:
             raise KeyError(f"grasp_ppo: batch lacks observation(s) {missing}; it needs {self.obs_keys}")
-        obs = torch.cat([batch[k].float() for k in self.obs_keys], dim=-1)
+        obs = flatten_obs(batch, self.obs_keys)
         if not torch.isfinite(obs).all():
             raise ValueError("grasp_ppo: observation contains NaN or inf")
         return obs
