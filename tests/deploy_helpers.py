@@ -4,21 +4,19 @@ from __future__ import annotations
 
 import numpy as np
 
-from lerobot_grasp.deploy.adapter import AdapterConfig
+from lerobot_grasp.deploy.config import AdapterConfig
 from lerobot_grasp.deploy.bridge import sim_state_messages
 from lerobot_grasp.deploy.commands import command_messages
 from lerobot_grasp.deploy.mcap_io import RosMcapWriter
 from lerobot_grasp.envs.robot import normalize_joint_pos
-from lerobot_grasp.envs.tasks.grasp_cube import GraspCubeConfig, GraspCubeTask
-from lerobot_grasp.envs.vector_env import ManipulationVectorEnv
+from lerobot_grasp.envs.configs import GraspCubeEnv
 
 T0 = 1_700_000_000_000_000_000
 DT = 40_000_000  # 25 Hz
 
 
 def make_env(action_mode="ee_delta_pos_yaw", level=3):
-    return ManipulationVectorEnv(GraspCubeTask, GraspCubeConfig(action_mode=action_mode, curriculum_level=level),
-                                 num_envs=1, render_mode=None, autoreset=False, num_threads=1)
+    return GraspCubeEnv(action_mode=action_mode).make_batched(1, num_threads=1, curriculum_level=level)
 
 
 def joint_pos_rollout(path, cfg: AdapterConfig, steps=30, seed=3, t0=T0, camera_size=None):

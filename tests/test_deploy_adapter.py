@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from deploy_helpers import DT, T0, make_env
-from lerobot_grasp.deploy.adapter import AdapterConfig, AdapterError, ClockJumpError, ObservationAdapter
+from lerobot_grasp.deploy.adapter import ObservationAdapter
+from lerobot_grasp.deploy.config import AdapterConfig, AdapterError, ClockJumpError
 from lerobot_grasp.deploy.bridge import sim_state_messages
 from lerobot_grasp.deploy.export import load_policy, reference_action
 from lerobot_grasp.deploy.mcap_io import RecordingError, RosMcapWriter, iter_mcap

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from deploy_helpers import joint_pos_rollout, make_env
-from lerobot_grasp.deploy.adapter import AdapterConfig, AdapterError
+from lerobot_grasp.deploy.config import AdapterConfig, AdapterError
 from lerobot_grasp.deploy.convert import ConvertOptions, convert
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -135,7 +135,7 @@ def test_convert_with_a_camera(tmp_path):
 def test_image_decoding_and_rclpy_missing():
     import cv2
 
-    from lerobot_grasp.deploy.adapter import decode_image
+    from lerobot_grasp.deploy.images import decode_image
     from lerobot_grasp.deploy.ros2_types import CompressedImage, Image
     from lerobot_grasp.deploy.sources import RclpySource
 

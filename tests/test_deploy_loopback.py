@@ -12,7 +12,7 @@ import pytest
 
 os.environ.setdefault("CYCLONEDDS_URI", __import__("lerobot_grasp.deploy.sources", fromlist=["x"]).LOOPBACK_URI)
 
-from lerobot_grasp.deploy.adapter import AdapterConfig, AdapterError  # noqa: E402
+from lerobot_grasp.deploy.config import AdapterConfig, AdapterError  # noqa: E402
 from lerobot_grasp.deploy.ros2_types import JointState  # noqa: E402
 from lerobot_grasp.deploy.sources import DdsSource, dds_topic, participant, wait_for_topics  # noqa: E402
 

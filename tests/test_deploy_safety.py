@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from deploy_helpers import DT, T0, make_env
-from lerobot_grasp.deploy.adapter import AdapterConfig, SafetyConfig
+from lerobot_grasp.deploy.config import AdapterConfig, SafetyConfig
 from lerobot_grasp.deploy.bridge import sim_state_messages
 from lerobot_grasp.deploy.commands import parse_positions
 from lerobot_grasp.deploy.export import load_policy, reference_action

@@ -125,7 +125,7 @@ def test_names_line_up_across_sim_datasets_converter_and_robot():
 
     from lerobot.envs import make_env
 
-    from lerobot_grasp.deploy.adapter import AdapterConfig
+    from lerobot_grasp.deploy.config import AdapterConfig
     from lerobot_grasp.deploy.convert import ConvertOptions, dataset_features
     from lerobot_grasp.deploy.robot import ACTION_NAMES, OBS_NAMES
     from lerobot_grasp.envs.configs import GraspCubeEnv

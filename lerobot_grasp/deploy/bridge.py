@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from lerobot_grasp.deploy.adapter import AdapterConfig, TopicConfig
+from lerobot_grasp.deploy.config import AdapterConfig, TopicConfig
 from lerobot_grasp.deploy.commands import parse_positions
 from lerobot_grasp.deploy.ros2_types import Header, JointState, Point, Pose, PoseStamped, Quaternion, String, ns_to_stamp
 from lerobot_grasp.envs.tasks.grasp_cube import GraspCubeConfig, GraspCubeTask

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from lerobot_grasp.deploy.adapter import AdapterConfig, TopicConfig
+from lerobot_grasp.deploy.config import AdapterConfig, TopicConfig
 from lerobot_grasp.deploy.mcap_io import RosMcapWriter
 from lerobot_grasp.deploy.ros2_types import (
     Duration,

@@ -7,10 +7,11 @@
 (LeRobot 0.7's ``lerobot-record`` records teleoperation: ``TELEOP`` is a teleoperator whose
 actions are this robot's.)
 
-Observations: the 29 ``agent_pos`` values of the sim (``joint_pos`` layout: q, dq, gripper opening,
-fingertips, previous action; named ``joint1.pos`` ...), then the 10 ``environment_state`` values
-(``cube.x`` ...), built by the deployment adapter (same code, frames and units as the sim), and
-the adapter's cameras as ``(H, W, 3)`` images.  LeRobot's recorder stores the floats as one
+Observations: the 29 ``agent_pos`` values of the sim (``robot_layout("joint_pos")``: q, dq, gripper
+opening, fingertips, previous action; named ``joint1.pos`` ...), then the 10 ``environment_state``
+values (``GraspCubeTask.env_layout``: ``cube.x`` ...; deployment is GraspCube-only), built by the
+deployment adapter (same code, frames and units as the sim), and the adapter's cameras as
+``(H, W, 3)`` images.  LeRobot's recorder stores the floats as one
 ``observation.state`` vector in this order (its convention); ``lerobot-grasp-convert`` writes
 recordings with the sim's split ``observation.state`` / ``observation.environment_state``.
 
@@ -25,15 +26,15 @@ import time
 import numpy as np
 from lerobot.robots.robot import Robot
 
+from lerobot_grasp.deploy.adapter import TASK
 from lerobot_grasp.deploy.config_robot import PandaRos2Config
-from lerobot_grasp.envs.names import action_names, state_names
-from lerobot_grasp.envs.tasks.grasp_cube import GraspCubeTask
+from lerobot_grasp.envs.names import action_names, robot_layout
 from lerobot_grasp.envs.robot import gripper_to_action, normalize_joint_pos
 
 #: The sim's names (joint_pos layout; ``state_layout=joined``, as ``--robot.type=sim`` records).
 ACTION_NAMES = action_names("joint_pos")
-ARM_ACTIONS = ACTION_NAMES[:7]
-OBS_NAMES = state_names("joint_pos") + list(GraspCubeTask.env_state_names)
+ARM_ACTIONS, GRIPPER_ACTION = ACTION_NAMES[:-1], ACTION_NAMES[-1]
+OBS_NAMES = robot_layout("joint_pos").names + TASK.env_layout.names
 
 
 class PandaRos2(Robot):
@@ -42,7 +43,7 @@ class PandaRos2(Robot):
 
     def __init__(self, config: PandaRos2Config) -> None:
         super().__init__(config)
-        from lerobot_grasp.deploy.adapter import AdapterConfig
+        from lerobot_grasp.deploy.config import AdapterConfig
 
         self.config = config
         self.adapter_cfg = AdapterConfig.from_yaml(config.adapter_config)
@@ -132,12 +133,12 @@ class PandaRos2(Robot):
         arm = np.array([float(action[n]) for n in ARM_ACTIONS])
         fresh = self._last_obs is not None and (time.time_ns() - self._last_obs.stamp_ns) <= self.adapter_cfg.safety.watchdog_s * 1e9
         q = None if self._last_obs is None else self._last_obs.q
-        arm_cmd, grip_cmd, _held = self._safety(arm, float(action["gripper.pos"]), fresh, q)
+        arm_cmd, grip_cmd, _held = self._safety(arm, float(action[GRIPPER_ACTION]), fresh, q)
         now = time.time_ns()
         self._sink.send(command_messages(self.adapter_cfg, arm_cmd, grip_cmd, 1.0 / self.config.fps), now)
         # The previous action of the next observation, in the env's joint_pos normalisation.
         self._adapter.kin.controller.last_action[0] = np.concatenate([normalize_joint_pos(arm_cmd), [gripper_to_action(grip_cmd)]])
-        return {**{n: float(v) for n, v in zip(ARM_ACTIONS, arm_cmd)}, "gripper.pos": float(grip_cmd)}
+        return {**{n: float(v) for n, v in zip(ARM_ACTIONS, arm_cmd)}, GRIPPER_ACTION: float(grip_cmd)}
 
     def disconnect(self) -> None:
         if not self.is_connected:

@@ -24,8 +24,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+from lerobot.utils.constants import OBS_ENV_STATE, OBS_STATE
 
-from lerobot_grasp.deploy.adapter import AdapterConfig, AdapterError, ClockJumpError, ObservationAdapter
+from lerobot_grasp.deploy.adapter import ObservationAdapter
+from lerobot_grasp.deploy.config import AdapterConfig, AdapterError, ClockJumpError
 from lerobot_grasp.deploy.commands import command_messages
 from lerobot_grasp.deploy.safety import SafetyFilter
 
@@ -43,6 +45,8 @@ class LoadedPolicy:
     action_mode: str
     control_freq: float
     description: str
+    #: The env type it was trained on (``export.json`` / ``train_config.json``; None: unknown).
+    env_type: str | None = None
 
 
 def load_deploy_policy(path: str | Path, backend: str = "torchscript") -> LoadedPolicy:
@@ -54,7 +58,7 @@ def load_deploy_policy(path: str | Path, backend: str = "torchscript") -> Loaded
         pol = ExportedPolicy(path, backend)
         meta = pol.meta
         feats = {i["name"]: tuple(i["shape"]) for i in meta["inputs"]}
-        mode, freq = meta.get("action_mode"), meta.get("control_freq")
+        mode, freq, env_type = meta.get("action_mode"), meta.get("control_freq"), meta.get("env_type")
         desc = f"{path} ({backend})"
         fn = pol
         adim = pol.action_dim
@@ -65,12 +69,11 @@ def load_deploy_policy(path: str | Path, backend: str = "torchscript") -> Loaded
 
         policy, env = load_policy(path)
         feats = {k: tuple(v.shape) for k, v in policy.config.input_features.items()}
-        mode, freq = env.get("action_mode"), env.get("fps")
-        keys = policy.obs_keys
+        mode, freq, env_type = env.get("action_mode"), env.get("fps"), env.get("type")
 
         def fn(state, env_state):
-            batch = {keys[0]: torch.as_tensor(np.asarray(state, np.float32)[None]),
-                     keys[1]: torch.as_tensor(np.asarray(env_state, np.float32)[None])}
+            obs = {OBS_STATE: state, OBS_ENV_STATE: env_state}
+            batch = {k: torch.as_tensor(np.asarray(obs[k], np.float32)[None]) for k in policy.obs_keys}
             return policy.select_action(batch)[0].numpy()
 
         desc = f"{path} (PyTorch)"
@@ -79,7 +82,7 @@ def load_deploy_policy(path: str | Path, backend: str = "torchscript") -> Loaded
         raise FileNotFoundError(f"{path}: neither an export directory (export.json) nor a LeRobot policy (config.json)")
     if mode is None or freq is None:
         raise ValueError(f"{path}: the action mode / control rate the policy was trained with is unknown (no train_config.json env)")
-    return LoadedPolicy(fn, feats, adim, mode, float(freq), desc)
+    return LoadedPolicy(fn, feats, adim, mode, float(freq), desc, env_type)
 
 
 # ----------------------------------------------------------------------------- the loop
@@ -138,7 +141,7 @@ class DeployRunner:
         self.tick_dt = 1.0 / rate_hz
         self.policy_dt = 1.0 / policy.control_freq
         self.adapter = ObservationAdapter(cfg, policy.action_mode, control_dt=self.policy_dt)
-        self.adapter.check_policy(policy.input_features, policy.action_dim)
+        self.adapter.check_policy(policy.input_features, policy.action_dim, policy.env_type)
         self.kin = self.adapter.kin
         self.ctl = self.kin.controller
         self.safety = SafetyFilter(cfg.safety, 1.0 / rate_hz)

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from lerobot_grasp.deploy.adapter import SafetyConfig
+from lerobot_grasp.deploy.config import SafetyConfig
 from lerobot_grasp.envs.scene import FINGER_RANGE, JOINT_LOWER, JOINT_UPPER, JOINT_VEL_LIMIT
 
 

@@ -19,7 +19,7 @@ import time
 from collections import deque
 from pathlib import Path
 
-from lerobot_grasp.deploy.adapter import AdapterConfig, AdapterError, TopicConfig
+from lerobot_grasp.deploy.config import AdapterConfig, AdapterError, TopicConfig
 from lerobot_grasp.deploy.mcap_io import ReadReport, RecordingError, iter_mcap
 from lerobot_grasp.deploy.ros2_types import dds_topic_name, dds_type, normalize_type_name
 

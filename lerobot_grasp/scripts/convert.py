@@ -38,7 +38,7 @@ def convert_cli() -> None:
     cfg = draccus.parse(config_class=ConvertConfig)
     if not cfg.input or not cfg.root:
         raise SystemExit("give --input=FILE.mcap (or a bag folder / .db3) and --root=OUTPUT_DIR")
-    from lerobot_grasp.deploy.adapter import AdapterConfig
+    from lerobot_grasp.deploy.config import AdapterConfig
     from lerobot_grasp.deploy.convert import ConvertOptions, convert
 
     opts = ConvertOptions(fps=cfg.fps, action_mode=cfg.action_mode, task=cfg.task, episode_gap_s=cfg.episode_gap_s,

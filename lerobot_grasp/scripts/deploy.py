@@ -51,7 +51,7 @@ class DeployConfig:
 
 
 def deploy(cfg: DeployConfig) -> dict:
-    from lerobot_grasp.deploy.adapter import AdapterConfig, TopicConfig
+    from lerobot_grasp.deploy.config import AdapterConfig, TopicConfig
     from lerobot_grasp.deploy.commands import DdsSink, McapSink, RclpySink
     from lerobot_grasp.deploy.runner import DeployRunner, load_deploy_policy, run_live, run_recording
     from lerobot_grasp.deploy.sources import (

@@ -32,7 +32,7 @@ def bridge_cli() -> None:
     cfg = draccus.parse(config_class=BridgeConfig)
     from tqdm.auto import tqdm
 
-    from lerobot_grasp.deploy.adapter import AdapterConfig
+    from lerobot_grasp.deploy.config import AdapterConfig
     from lerobot_grasp.deploy.bridge import SimBridge
 
     bridge = SimBridge(AdapterConfig.from_yaml(cfg.adapter_config), cfg.action_mode, cfg.curriculum_level,

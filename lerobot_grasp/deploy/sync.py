@@ -1,0 +1,122 @@
+"""Per-topic message buffers and their synchronisation on the ``joint_states`` clock.
+
+An observation is built at the stamp ``t`` of a ``joint_states`` message (the trigger).  Each
+other topic contributes its message closest to ``t`` within ``sync.slop_s``; failing that, its
+latest message older than ``t`` provided ``t - stamp <= max_age_s`` (a slower sensor is held).  A
+topic with no such message is *stale*: no observation (the runner's watchdog holds the robot).
+Stamps are ``header.stamp``; a zero stamp falls back to the receive time.  A stamp going back (or
+far forward) is a clock jump: the buffers are cleared and :class:`ClockJumpError` says so.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass
+from typing import Any
+
+from lerobot_grasp.deploy.config import AdapterConfig, ClockJumpError
+from lerobot_grasp.deploy.ros2_types import stamp_to_ns
+
+
+@dataclass
+class Stamped:
+    stamp_ns: int
+    recv_ns: int
+    msg: Any
+
+
+def msg_stamp(msg, recv_ns: int) -> int:
+    """``header.stamp`` in ns, or the receive time for a message without (or with a zero) stamp."""
+    header = getattr(msg, "header", None)
+    if header is None:
+        return recv_ns
+    ns = stamp_to_ns(header.stamp)
+    return ns if ns != 0 else recv_ns
+
+
+class TopicSync:
+    """Buffers of the observation parts of ``cfg`` (``cfg.input_topics()``); :meth:`match` picks one message per part."""
+
+    BUFFER = 50
+
+    def __init__(self, cfg: AdapterConfig) -> None:
+        self.cfg = cfg
+        self.topics = cfg.input_topics()
+        self.by_topic: dict[str, list[str]] = {}
+        for part, tc in self.topics.items():
+            self.by_topic.setdefault(tc.topic, []).append(part)
+        self.buffers: dict[str, deque] = {part: deque(maxlen=self.BUFFER) for part in self.topics}
+        self.last_stamp: dict[str, int] = {}
+        self.counts = {part: 0 for part in self.topics}
+
+    def push(self, topic: str, msg: Any, recv_ns: int) -> None:
+        """Add one decoded message (any source: rosbags, mcap_ros2, cyclonedds)."""
+        for part in self.by_topic.get(topic, ()):
+            if self.topics[part].type == "tf2_msgs/msg/TFMessage":
+                msg = self._tf_edge(msg)
+                if msg is None:  # a TF message without the configured edge
+                    continue
+            stamp = msg_stamp(msg, recv_ns)
+            last = self.last_stamp.get(part)
+            if last is not None:
+                back = (last - stamp) / 1e9
+                fwd = (stamp - last) / 1e9
+                if back > self.cfg.clock_tolerance_s or fwd > self.cfg.max_clock_jump_s:
+                    self.reset()
+                    raise ClockJumpError(
+                        f"clock jump on {topic}: stamp went {'back' if back > 0 else 'forward'} by "
+                        f"{max(back, fwd):.3f} s (tolerance {self.cfg.clock_tolerance_s} s back, "
+                        f"{self.cfg.max_clock_jump_s} s forward). Buffers were cleared; if the source "
+                        "restarted or loops, this is expected once; otherwise check the robot's clock "
+                        "(use_sim_time?)."
+                    )
+            self.last_stamp[part] = stamp
+            self.buffers[part].append(Stamped(stamp, recv_ns, msg))
+            self.counts[part] += 1
+
+    def reset(self) -> None:
+        for b in self.buffers.values():
+            b.clear()
+        self.last_stamp.clear()
+
+    def _tf_edge(self, msg):
+        for tr in msg.transforms:
+            if tr.header.frame_id.lstrip("/") == self.cfg.tf_parent.lstrip("/") and tr.child_frame_id.lstrip("/") == self.cfg.tf_child.lstrip("/"):
+                return tr
+        return None
+
+    def latest_trigger(self) -> Stamped | None:
+        b = self.buffers["joint_states"]
+        return b[-1] if b else None
+
+    def match(self, part: str, t_ns: int) -> Stamped | None:
+        """The message of ``part`` for an observation at ``t_ns`` (None: stale)."""
+        buf = self.buffers[part]
+        if not buf:
+            return None
+        slop = int(self.cfg.slop_s * 1e9)
+        best = None
+        for s in buf:
+            d = abs(s.stamp_ns - t_ns)
+            if d <= slop and (best is None or d < abs(best.stamp_ns - t_ns)):
+                best = s
+        if best is not None:
+            return best
+        older = [s for s in buf if s.stamp_ns <= t_ns]
+        if older:
+            s = max(older, key=lambda s: s.stamp_ns)
+            if t_ns - s.stamp_ns <= int(self.topics[part].max_age_s * 1e9):
+                return s
+        return None
+
+    def stale_topics(self, now_ns: int | None = None) -> list[str]:
+        """Topics with no usable message for the latest joint state (or for ``now_ns``)."""
+        trig = self.buffers["joint_states"]
+        if not trig:
+            return [self.topics["joint_states"].topic] + [tc.topic for p, tc in self.topics.items() if p != "joint_states" and not self.buffers[p]]
+        t = trig[-1].stamp_ns
+        out = []
+        if now_ns is not None and (now_ns - t) > self.topics["joint_states"].max_age_s * 1e9:
+            out.append(self.topics["joint_states"].topic)
+        out += [tc.topic for p, tc in self.topics.items() if p != "joint_states" and self.match(p, t) is None]
+        return out
