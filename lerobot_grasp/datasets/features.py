@@ -25,7 +25,7 @@ from __future__ import annotations
 import numpy as np
 from lerobot.utils.constants import ACTION, OBS_ENV_STATE, OBS_IMAGES, OBS_STATE
 
-from lerobot_grasp.envs.names import action_names, state_names
+from lerobot_grasp.envs.names import action_names, robot_layout
 
 REWARD, DONE, SUCCESS, INFO, QPOS = "next.reward", "next.done", "next.success", "next.info", "sim.qpos"
 #: Per-env info entries that are bookkeeping, not signals worth plotting.
@@ -41,16 +41,23 @@ def info_names(info: dict) -> list[str]:
     )
 
 
+def vector_features(action_mode: str, env_layout) -> dict[str, dict]:
+    """``observation.state``, ``observation.environment_state`` and ``action`` features, named and
+    sized by the contract (:mod:`lerobot_grasp.envs.names`; ``env_layout``: the task's
+    ``env_layout``).  The one definition for sim recordings and converted ROS 2 recordings."""
+    state, act = robot_layout(action_mode), action_names(action_mode)
+    return {
+        OBS_STATE: {"dtype": "float32", "shape": (state.dim,), "names": list(state.names)},
+        OBS_ENV_STATE: {"dtype": "float32", "shape": (env_layout.dim,), "names": list(env_layout.names)},
+        ACTION: {"dtype": "float32", "shape": (len(act),), "names": act},
+    }
+
+
 def dataset_features(env, info_keys: list[str], use_videos: bool = True) -> dict[str, dict]:
     """LeRobot features of a recording of ``env`` (a ``ManipulationVectorEnv``)."""
     space = env.single_observation_space
-    mode = env.cfg.action_mode
-    state_dim, act_dim = space["agent_pos"].shape[0], env.single_action_space.shape[0]
-    env_names = list(type(env._task).env_state_names)
-    feats: dict[str, dict] = {
-        OBS_STATE: {"dtype": "float32", "shape": (state_dim,), "names": state_names(mode)},
-        OBS_ENV_STATE: {"dtype": "float32", "shape": (len(env_names),), "names": env_names},
-    }
+    vec = vector_features(env.cfg.action_mode, type(env._task).env_layout)
+    feats: dict[str, dict] = {OBS_STATE: vec[OBS_STATE], OBS_ENV_STATE: vec[OBS_ENV_STATE]}
     if "pixels" in space.spaces:
         for cam, sub in space["pixels"].spaces.items():
             feats[f"{OBS_IMAGES}.{cam}"] = {
@@ -58,7 +65,7 @@ def dataset_features(env, info_keys: list[str], use_videos: bool = True) -> dict
                 "shape": sub.shape,
                 "names": ["height", "width", "channels"],
             }
-    feats[ACTION] = {"dtype": "float32", "shape": (act_dim,), "names": action_names(mode)}
+    feats[ACTION] = vec[ACTION]
     feats[REWARD] = {"dtype": "float32", "shape": (1,), "names": None}
     feats[DONE] = {"dtype": "bool", "shape": (1,), "names": None}
     feats[SUCCESS] = {"dtype": "bool", "shape": (1,), "names": None}

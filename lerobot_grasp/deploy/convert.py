@@ -29,18 +29,19 @@ from pathlib import Path
 
 import numpy as np
 
-from lerobot_grasp.deploy.adapter import AdapterConfig, AdapterError, ClockJumpError, ObservationAdapter, _msg_stamp
+from lerobot_grasp.deploy.adapter import TASK, ObservationAdapter
+from lerobot_grasp.deploy.config import AdapterConfig, AdapterError, ClockJumpError
+from lerobot_grasp.deploy.sync import msg_stamp
 from lerobot_grasp.deploy.bridge import EPISODE_TOPIC
 from lerobot_grasp.deploy.commands import parse_positions
 from lerobot_grasp.deploy.sources import RecordingSource, check_recording_topics
-from lerobot_grasp.envs.robot import action_dim, gripper_to_action, normalize_joint_pos, robot_state_dim
-from lerobot_grasp.envs.names import ROBOT_TYPE, action_names, state_names
-from lerobot_grasp.envs.tasks.grasp_cube import TASK_DESCRIPTION, GraspCubeTask
+from lerobot_grasp.datasets.features import vector_features
+from lerobot_grasp.envs.names import ROBOT_TYPE
+from lerobot_grasp.envs.robot import gripper_to_action, normalize_joint_pos
+from lerobot_grasp.envs.scene import FINGER_RANGE
+from lerobot_grasp.envs.tasks.grasp_cube import TASK_DESCRIPTION
 
 log = logging.getLogger(__name__)
-
-#: The sim's names (one list: :mod:`lerobot_grasp.envs.names`, the task's ``env_state_names``).
-ENV_STATE_NAMES = list(GraspCubeTask.env_state_names)
 
 
 @dataclass
@@ -55,13 +56,9 @@ class ConvertOptions:
 
 
 def dataset_features(cfg: AdapterConfig, opts: ConvertOptions) -> dict:
-    adim = action_dim(opts.action_mode)
-    act_names = action_names(opts.action_mode)
+    """The sim datasets' features (:func:`~lerobot_grasp.datasets.features.vector_features`), ``next.done`` and the cameras."""
     feats = {
-        "observation.state": {"dtype": "float32", "shape": (robot_state_dim(opts.action_mode),),
-                              "names": state_names(opts.action_mode)},
-        "observation.environment_state": {"dtype": "float32", "shape": (len(ENV_STATE_NAMES),), "names": ENV_STATE_NAMES},
-        "action": {"dtype": "float32", "shape": (adim,), "names": act_names},
+        **vector_features(opts.action_mode, TASK.env_layout),
         "next.done": {"dtype": "bool", "shape": (1,), "names": None},
     }
     h, w = opts.image_size
@@ -105,7 +102,7 @@ def convert(recording: str | Path, cfg: AdapterConfig, repo_id: str, root: str |
         if opts.action_mode == "joint_pos":
             if state["arm"] is None:
                 return None
-            grip = state["grip"] if state["grip"] is not None else FINGER_OPEN
+            grip = state["grip"] if state["grip"] is not None else FINGER_RANGE[1]  # open until commanded
             return np.concatenate([normalize_joint_pos(state["arm"]), [float(gripper_to_action(grip))]])
         return state["act"]
 
@@ -154,7 +151,7 @@ def convert(recording: str | Path, cfg: AdapterConfig, repo_id: str, root: str |
             if topic == cfg.commands.action_topic:
                 state["act"] = np.asarray(msg.data, dtype=float)
                 continue
-            stamp = _msg_stamp(msg, t_ns)
+            stamp = msg_stamp(msg, t_ns)
             if state["last_js"] is not None and abs(stamp - state["last_js"]) > opts.episode_gap_s * 1e9:
                 end_episode()  # a gap (or the clock going back): a new episode
                 state["last_js"] = None
@@ -194,6 +191,3 @@ def convert(recording: str | Path, cfg: AdapterConfig, repo_id: str, root: str |
     tmp_root.rename(root)
     return {"episodes": state["episodes"], "frames": state["frames"], "skipped_frames_without_action": state["skipped"],
             "recording": source.report.summary(), "root": str(root)}
-
-
-FINGER_OPEN = 0.04
