@@ -210,6 +210,9 @@ def test_config_and_policy_mismatch_errors(tmp_path):
         ad.check_policy({"observation.state": (26,), "observation.images.front": (3, 128, 128)}, 5)
     with pytest.raises(AdapterError, match="outputs 8 actions"):
         ad.check_policy({"observation.state": (26,)}, 8)
+    ad.check_policy({"observation.state": (26,), "observation.environment_state": (10,)}, 5, "grasp_cube")
+    with pytest.raises(AdapterError, match="env.type=stack_blocks; deployment builds GraspCube observations only"):
+        ad.check_policy({"observation.state": (26,), "observation.environment_state": (10,)}, 5, "stack_blocks")
     with pytest.raises(AdapterError, match=r"/cube_pose is not in the recording"):
         check_recording_topics(AdapterConfig(), {"/joint_states": "sensor_msgs/msg/JointState"})
     with pytest.raises(AdapterError, match="has type sensor_msgs/msg/String"):
@@ -272,3 +275,14 @@ def test_garbage_and_empty_files(tmp_path):
         list(iter_mcap(tmp_path / "e.mcap"))
     with pytest.raises(FileNotFoundError):
         RecordingSource(tmp_path / "missing.mcap")
+
+
+def test_runner_refuses_a_policy_of_another_task():
+    """Deployment is GraspCube-only: a StackBlocks policy gets one line saying so, not a shape mismatch."""
+    from lerobot_grasp.deploy.runner import DeployRunner, load_deploy_policy
+
+    policy = load_deploy_policy(POLICY.parent / "stack_blocks_ppo")
+    assert policy.env_type == "stack_blocks"
+    with pytest.raises(AdapterError, match="GraspCube observations only"):
+        DeployRunner(policy, AdapterConfig())
+    assert load_deploy_policy(POLICY).env_type == "grasp_cube"

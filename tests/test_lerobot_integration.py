@@ -145,6 +145,64 @@ def test_names_line_up_across_sim_datasets_converter_and_robot():
     assert sim_state == OBS_NAMES  # the panda_ros2 robot: one state vector, as LeRobot robots record it
     assert list(d.action_feature.names) == sample["action"]["names"] == ACTION_NAMES
     assert d.robot_type == "franka_panda"
+    # ... and all of them are the contract's (envs/names.py layouts, the task's env_layout)
+    from lerobot_grasp.datasets.features import dataset_features as sim_dataset_features
+    from lerobot_grasp.envs.names import action_names, robot_layout
+    from lerobot_grasp.envs.tasks.grasp_cube import GraspCubeTask
+
+    assert OBS_NAMES == robot_layout("joint_pos").names + GraspCubeTask.env_layout.names
+    assert ACTION_NAMES == action_names("joint_pos")
+    env = GraspCubeEnv(action_mode="joint_pos").make_batched(1, num_threads=1)
+    try:
+        recorded = sim_dataset_features(env, [], use_videos=False)
+    finally:
+        env.close()
+    for key in ("observation.state", "observation.environment_state", "action"):
+        assert recorded[key]["names"] == converted[key]["names"], key
+        assert tuple(recorded[key]["shape"]) == tuple(converted[key]["shape"]) == (len(converted[key]["names"]),), key
+
+
+def test_contract_layouts_line_up_every_consumer():
+    """The layouts are what the env writes, and what the experts, the PPO model and the descriptor read."""
+    import numpy as np
+
+    from lerobot_grasp.envs.configs import GraspCubeEnv, StackBlocksEnv
+    from lerobot_grasp.envs.names import Layout, robot_layout
+    from lerobot_grasp.envs.robot import ACTION_MODES, action_dim, robot_state_dim
+    from lerobot_grasp.envs.tasks.grasp_cube import GraspCubeTask
+    from lerobot_grasp.envs.tasks.stack_blocks import StackBlocksTask
+    from lerobot_grasp.policies.experts import grasp_cube_expert as ge, stack_blocks_expert as se
+
+    for mode in ACTION_MODES:
+        layout = robot_layout(mode)
+        assert layout.dim == robot_state_dim(mode) == 21 + action_dim(mode)
+        assert layout.slice("prev_action") == slice(21, 21 + action_dim(mode))
+    # The experts' slices are the layouts' (the values of the hand-written constants they replaced).
+    assert (ge.Q, ge.GRIP, ge.CUBE_POS, ge.CUBE_QUAT) == (slice(0, 7), 14, slice(0, 3), slice(3, 7))
+    assert (se.Q, se.GRIP, se.Q7, se.PREV_GRIP) == (slice(0, 7), 14, 6, robot_state_dim("ee_delta_pos_yaw") - 1)
+    assert se.BLOCK_POS == [slice(13 * b, 13 * b + 3) for b in range(3)]
+    assert se.BLOCK_QUAT == [slice(13 * b + 3, 13 * b + 7) for b in range(3)]
+    assert (se.A_REL_TCP, se.A_REL_TARGET, se.A_ONEHOT, se.A_GRASPED) == (slice(39, 42), slice(42, 45), slice(45, 48), 48)
+    assert GraspCubeTask.env_state_dim == 10 and StackBlocksTask.env_state_dim == 49
+    # What the env writes has the layouts' sizes; the descriptor and the policy features name / size them so.
+    for cfg, task in ((GraspCubeEnv(action_mode="joint_pos"), GraspCubeTask), (StackBlocksEnv(action_mode="ee_delta_pos_yaw"), StackBlocksTask)):
+        env = cfg.make_batched(2, num_threads=1)
+        try:
+            obs, _ = env.reset(seed=[0, 1])
+            assert env.controller.obs_layout.names == robot_layout(cfg.action_mode).names
+            assert obs["agent_pos"].shape == (2, robot_layout(cfg.action_mode).dim)
+            assert obs["environment_state"].shape == (2, task.env_layout.dim)
+            np.testing.assert_array_equal(obs["agent_pos"][:, robot_layout(cfg.action_mode).slice("joint.pos")],
+                                          env.sim.qpos[:, env.controller.arm_qadr])
+        finally:
+            env.close()
+    # A part of the wrong size is refused with the layout spelled out.
+    layout = Layout(("a", ["a.x", "a.y"]), ("b", ["b"]))
+    assert layout.names == ["a.x", "a.y", "b"] and layout.dim == 3 and layout.index("b") == 2
+    with pytest.raises(ValueError, match=r"parts of sizes \[2, 2\] do not match the layout \{'a': 2, 'b': 1\}"):
+        layout.join(np.zeros((1, 2)), np.zeros((1, 2)))
+    with pytest.raises(KeyError, match="no component 'c'"):
+        layout.slice("c")
 
 
 def test_lerobot_eval_refuses_an_env_flag_that_contradicts_the_policy(tmp_path):
