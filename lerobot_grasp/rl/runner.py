@@ -115,7 +115,6 @@ class PPORunner:
         obs_dim = sum(pcfg.input_features[k].shape[0] for k in pcfg.observation_keys)
         #: Scripted teacher for the auxiliary BC term (``cfg.expert``), queried on every state.
         self.expert = make_expert(cfg.expert) if getattr(cfg, "expert", None) else None
-        self.agent_dim = pcfg.input_features[pcfg.observation_keys[0]].shape[0]
         self.storage = RolloutStorage(pcfg.num_steps_per_env, self.num_envs, obs_dim, policy.action_dim, self.device,
                                       expert_actions=self.expert is not None)
         self.curriculum = SuccessCurriculum(cfg.curriculum, len(env.cfg.levels))
