@@ -8,7 +8,10 @@ from lerobot.configs import NormalizationMode, PreTrainedConfig
 from lerobot.optim import AdamWConfig
 
 from lerobot_grasp.policies.common import ScriptedExpertConfigMixin, SingleStepPolicyConfig, identity_normalization
+from lerobot_grasp.policies.experts.grasp_cube_expert import GraspExpertParams
 from lerobot.utils.constants import OBS_ENV_STATE, OBS_STATE
+
+_DEFAULTS = GraspExpertParams()
 
 
 @PreTrainedConfig.register_subclass("grasp_expert")
@@ -19,15 +22,15 @@ class GraspExpertConfig(ScriptedExpertConfigMixin, SingleStepPolicyConfig, PreTr
     ACTION_MODE = "joint_pos"
     TASK_CLS_PATH = "lerobot_grasp.envs.tasks.grasp_cube:GraspCubeTask"
 
-    pregrasp_height: float = 0.10
-    grasp_depth: float = 0.0
-    lift_height: float = 0.30
-    max_tcp_step: float = 0.05
-    reach_tol: float = 0.012
-    yaw_tol: float = 0.08
-    close_steps: int = 8
-    settle_steps: int = 10
-    regrasp_height: float = 0.035
+    pregrasp_height: float = _DEFAULTS.pregrasp_height
+    grasp_depth: float = _DEFAULTS.grasp_depth
+    lift_height: float = _DEFAULTS.lift_height
+    max_tcp_step: float = _DEFAULTS.max_tcp_step
+    reach_tol: float = _DEFAULTS.reach_tol
+    yaw_tol: float = _DEFAULTS.yaw_tol
+    close_steps: int = _DEFAULTS.close_steps
+    settle_steps: int = _DEFAULTS.settle_steps
+    regrasp_height: float = _DEFAULTS.regrasp_height
     normalization_mapping: dict[str, NormalizationMode] = field(default_factory=identity_normalization)
     push_to_hub: bool = False
 
