@@ -26,7 +26,7 @@ import time
 import numpy as np
 from lerobot.robots.robot import Robot
 
-from lerobot_grasp.deploy.adapter import TASK
+from lerobot_grasp.deploy.adapter import TASK, ObservationAdapter
 from lerobot_grasp.deploy.config_robot import PandaRos2Config
 from lerobot_grasp.envs.names import action_names, robot_layout
 from lerobot_grasp.envs.robot import gripper_to_action, normalize_joint_pos
@@ -75,7 +75,6 @@ class PandaRos2(Robot):
         pass
 
     def connect(self, calibrate: bool = True) -> None:
-        from lerobot_grasp.deploy.adapter import ObservationAdapter
         from lerobot_grasp.deploy.commands import DdsSink, RclpySink
         from lerobot_grasp.deploy.safety import SafetyFilter
         from lerobot_grasp.deploy.sources import DdsSource, RclpySource, wait_for_topics
