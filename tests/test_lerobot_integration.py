@@ -18,6 +18,30 @@ def run_cli(name, *args, timeout=600):
     )
 
 
+@pytest.mark.parametrize("policy_type, env_type, good_action, wrong_env_dim", [
+    ("grasp_expert", "grasp_cube", 8, 49), ("stack_expert", "stack_blocks", 5, 10)])
+def test_expert_configs_refuse_another_layout(policy_type, env_type, good_action, wrong_env_dim):
+    """A scripted expert declares the one layout it drives and names the env/option that gives it."""
+    from lerobot.configs import FeatureType, PolicyFeature
+    from lerobot.configs.policies import PreTrainedConfig
+
+    import lerobot_grasp.plugin  # noqa: F401
+
+    cfg = PreTrainedConfig.get_choice_class(policy_type)()
+    cfg.validate_features()  # its own declared features
+    assert cfg.action_feature.shape == (good_action,)
+    cfg.output_features = {"action": PolicyFeature(type=FeatureType.ACTION, shape=(good_action + 1,))}
+    with pytest.raises(ValueError, match=f"{policy_type} emits {good_action}-D .*--env.action_mode="):
+        cfg.validate_features()
+    cfg = PreTrainedConfig.get_choice_class(policy_type)()
+    cfg.input_features["observation.environment_state"] = PolicyFeature(type=FeatureType.ENV, shape=(wrong_env_dim,))
+    with pytest.raises(ValueError, match=f"environment_state of --env.type={env_type}"):
+        cfg.validate_features()
+    del cfg.input_features["observation.environment_state"]
+    with pytest.raises(ValueError, match="needs input features"):
+        cfg.validate_features()
+
+
 def test_registries_after_plugin_import():
     from lerobot.configs.policies import PreTrainedConfig
     from lerobot.envs.configs import EnvConfig

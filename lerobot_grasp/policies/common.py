@@ -36,6 +36,8 @@ class ScriptedExpertConfigMixin:
 
     ACTION_MODE = "joint_pos"
     TASK_CLS_PATH = "lerobot_grasp.envs.tasks.grasp_cube:GraspCubeTask"
+    #: The ``--env.type`` the expert drives (named in its errors).
+    ENV_TYPE = "grasp_cube"
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -43,19 +45,57 @@ class ScriptedExpertConfigMixin:
             self.input_features, self.output_features = self.declared_features()
 
     @classmethod
-    def declared_features(cls):
+    def task_cls(cls):
         import importlib
 
+        module, name = cls.TASK_CLS_PATH.split(":")
+        return getattr(importlib.import_module(module), name)
+
+    @classmethod
+    def declared_features(cls):
         from lerobot.configs import FeatureType, PolicyFeature
         from lerobot.utils.constants import ACTION, OBS_ENV_STATE, OBS_STATE
 
         from lerobot_grasp.envs.robot import action_dim, robot_state_dim
 
-        module, name = cls.TASK_CLS_PATH.split(":")
-        task_cls = getattr(importlib.import_module(module), name)
+        task_cls = cls.task_cls()
         inputs = {
             OBS_STATE: PolicyFeature(type=FeatureType.STATE, shape=(robot_state_dim(cls.ACTION_MODE),)),
             OBS_ENV_STATE: PolicyFeature(type=FeatureType.ENV, shape=(task_cls.env_state_dim,)),
         }
         outputs = {ACTION: PolicyFeature(type=FeatureType.ACTION, shape=(action_dim(cls.ACTION_MODE),))}
         return inputs, outputs
+
+    def get_optimizer_preset(self):
+        from lerobot.optim import AdamWConfig
+
+        return AdamWConfig(lr=1e-4)  # never used: the expert has no weights
+
+    def get_scheduler_preset(self):
+        return None
+
+    def validate_features(self) -> None:
+        """The env must give the expert the observation and action layout it was written for."""
+        from lerobot.utils.constants import OBS_ENV_STATE, OBS_STATE
+
+        from lerobot_grasp.envs.robot import action_dim
+
+        missing = [k for k in (OBS_STATE, OBS_ENV_STATE) if k not in self.input_features]
+        if missing:
+            raise ValueError(
+                f"{self.type} needs input features {missing}; use an env that provides "
+                f"'agent_pos' and 'environment_state' (--env.type={self.ENV_TYPE})"
+            )
+        env_dim, want_env = self.input_features[OBS_ENV_STATE].shape, (self.task_cls().env_state_dim,)
+        if tuple(env_dim) != want_env:
+            raise ValueError(
+                f"{self.type} reads {want_env[0]}-D environment_state of --env.type={self.ENV_TYPE}, "
+                f"got {tuple(env_dim)}; use --env.type={self.ENV_TYPE}"
+            )
+        want = (action_dim(self.ACTION_MODE),)
+        if self.action_feature is None or tuple(self.action_feature.shape) != want:
+            shape = None if self.action_feature is None else self.action_feature.shape
+            raise ValueError(
+                f"{self.type} emits {want[0]}-D {self.ACTION_MODE} actions; the env's action feature is {shape} "
+                f"(use --env.action_mode={self.ACTION_MODE})"
+            )
