@@ -102,6 +102,10 @@ class ObservationAdapter:
     def latest_trigger(self) -> Stamped | None:
         return self.sync.latest_trigger()
 
+    def trigger_at(self, t_ns: int) -> Stamped | None:
+        """The freshest joint state stamped at or before ``t_ns``."""
+        return self.sync.trigger_at(t_ns)
+
     def stale_topics(self, now_ns: int | None = None) -> list[str]:
         """Topics with no usable message for the latest joint state (or for ``now_ns``)."""
         return self.sync.stale_topics(now_ns)

@@ -9,14 +9,24 @@ re-sends the target (what the simulated servos saw in training: a target held fo
 period) and ``mode="interpolate"`` moves linearly towards it (smoother on arms whose controller
 does not interpolate).  Every tick's command passes the :class:`SafetyFilter`.
 
-Ticks are triggered by each new ``joint_states`` message (``trigger="message"``, the default: the
-command answers the newest measurement) or by a timer (``trigger="timer"``).  Without fresh data
-for ``safety.watchdog_s`` the loop keeps ticking and the filter holds position.
+Ticks are triggered by each new ``joint_states`` message (``trigger="message"``, the default) or by
+a timer (``trigger="timer"``).  Without fresh data for ``safety.watchdog_s`` the loop keeps ticking
+and the filter holds position.
+
+Schedule.  Tick and policy times are fixed on the measurement clock (joint-state stamps), in
+integer nanoseconds: tick ``k`` of an episode is at ``t0 + k * 1e9 / rate_hz`` (exact rational
+arithmetic, floored to the ns), every ``decim``-th of them a policy tick, ``t0`` the stamp of the
+episode's first observation.  A tick is due once a joint state stamped at or after its time has
+arrived (nothing fresher at or before it can come), and it uses the *freshest joint state stamped
+at or before it*: the ticks stay regular at any source rate (30 Hz .. 1 kHz, with jitter).  Missed
+points (a gap in the data) are skipped, never caught up; a due policy tick takes precedence over a
+later control tick.
 """
 
 from __future__ import annotations
 
 import gc
+from fractions import Fraction
 import json
 import logging
 import time
@@ -94,6 +104,8 @@ class Stats:
     policy_steps: int = 0
     holds: int = 0
     errors: dict[str, int] = field(default_factory=dict)
+    #: Errors since the last status line (what the live status shows).
+    recent_errors: dict[str, int] = field(default_factory=dict)
     latencies_ms: list[float] = field(default_factory=list)
     #: The subset of ticks that ran the policy (observation, inference, IK).
     policy_latencies_ms: list[float] = field(default_factory=list)
@@ -105,6 +117,11 @@ class Stats:
     def error(self, exc: Exception) -> None:
         key = str(exc).split("\n")[0][:160]
         self.errors[key] = self.errors.get(key, 0) + 1
+        self.recent_errors[key] = self.recent_errors.get(key, 0) + 1
+
+    def take_recent_errors(self) -> dict[str, int]:
+        out, self.recent_errors = self.recent_errors, {}
+        return out
 
     def latency_summary(self) -> dict:
         out = _summary(self.latencies_ms)
@@ -140,6 +157,10 @@ class DeployRunner:
         self.decim = int(round(decim))
         self.tick_dt = 1.0 / rate_hz
         self.policy_dt = 1.0 / policy.control_freq
+        rate = Fraction(rate_hz).limit_denominator(10**6)
+        self._sched_num, self._sched_den = rate.numerator, rate.denominator * 10**9
+        self.tick_ns, self.policy_ns = self._off(1), self._off(self.decim)
+        self._watchdog_ns = round(cfg.safety.watchdog_s * 1e9)
         self.adapter = ObservationAdapter(cfg, policy.action_mode, control_dt=self.policy_dt)
         self.adapter.check_policy(policy.input_features, policy.action_dim, policy.env_type)
         self.kin = self.adapter.kin
@@ -153,8 +174,11 @@ class DeployRunner:
     def start_new_episode(self) -> None:
         """Forget controller state; the next observation starts a fresh control episode."""
         self._need_start = True
-        self._last_policy_stamp = self._next_policy_ns = None
-        self._last_tick_stamp = self._next_tick_ns = None
+        self._t0 = None  # the schedule's origin (stamp of the episode's first observation)
+        self._k_next = self._k_policy = 0  # index of the next due tick / policy tick
+        self._last_policy_T = self._last_tick_T = None
+        #: (scheduled time, stamp of the joint state used, policy tick?) of the last tick that had a state.
+        self.last_tick = None
         self._prev_target = None
         self._target = None
         self._gripper = None
@@ -174,7 +198,8 @@ class DeployRunner:
                 self.stats.error(exc)
                 log.error("%s", exc)
                 self.start_new_episode()
-                continue
+                # the message that revealed the jump is the first of the new episode (buffers are empty now)
+                self.adapter.push(topic, msg, recv_ns)
             trig |= topic == js
         return trig
 
@@ -182,11 +207,12 @@ class DeployRunner:
         """One control tick: the command messages to send (None before the first observation)."""
         self.stats.ticks += 1
         obs, q_meas = None, None
-        trigger = self.adapter.latest_trigger()
-        new = trigger is not None and trigger.stamp_ns != self._last_trigger_ns
-        if new:
-            self._last_trigger_ns = trigger.stamp_ns
-            policy_tick = self._need_start or self._policy_due(trigger.stamp_ns)
+        latest = self.adapter.latest_trigger()
+        sel = None if latest is None else self._select(latest)
+        trigger, policy_tick = None, False
+        if sel is not None:
+            self._last_trigger_ns = latest.stamp_ns
+            T, trigger, policy_tick = sel
             try:
                 if policy_tick:
                     obs = self.adapter.observation(trigger, with_images=False)
@@ -196,13 +222,13 @@ class DeployRunner:
             except AdapterError as exc:
                 self.stats.error(exc)
                 obs, q_meas = None, None
-            if q_meas is not None and (now_ns - trigger.stamp_ns) > self.cfg.safety.watchdog_s * 1e9:
+            if q_meas is not None and (now_ns - trigger.stamp_ns) > self._watchdog_ns:
                 obs, q_meas = None, None  # arrived too late to act on
             if q_meas is not None:
                 self._last_fresh_ns = trigger.stamp_ns
-                self._last_tick_stamp = trigger.stamp_ns
-                self._next_tick_ns = self._advance(self._next_tick_ns, trigger.stamp_ns, self.tick_dt)
-        fresh = self._last_fresh_ns is not None and (now_ns - self._last_fresh_ns) <= self.cfg.safety.watchdog_s * 1e9
+                self._last_tick_T = T
+                self.last_tick = (T, trigger.stamp_ns, policy_tick)
+        fresh = self._last_fresh_ns is not None and (now_ns - self._last_fresh_ns) <= self._watchdog_ns
         if self._need_start:
             if obs is None:
                 return None
@@ -213,11 +239,11 @@ class DeployRunner:
             self._prev_target = obs.q.copy()
             self._gripper = float(np.mean(obs.fingers))
             self._need_start = False
-            self._last_policy_stamp = self._next_policy_ns = None
+            self._t0, self._k_next, self._k_policy = T, 1, self.decim
+            self._last_tick_T = T
         action = None
-        if obs is not None and self._policy_due(obs.stamp_ns):
-            self._last_policy_stamp = obs.stamp_ns
-            self._next_policy_ns = self._advance(self._next_policy_ns, obs.stamp_ns, self.policy_dt)
+        if obs is not None and policy_tick:
+            self._last_policy_T = T
             action = np.asarray(self.policy.fn(obs.state, obs.env_state), dtype=float).reshape(-1)
             if action.shape == (self.policy.action_dim,) and np.all(np.isfinite(action)):
                 action = np.clip(action, -1.0, 1.0)
@@ -230,9 +256,9 @@ class DeployRunner:
             else:
                 self.stats.error(ValueError(f"policy output non-finite or wrong shape {action.shape}: holding"))
                 fresh = False
-        if self.mode == "interpolate" and self.decim > 1 and self._last_policy_stamp is not None:
-            since = (self._last_tick_stamp - self._last_policy_stamp) / 1e9 + self.tick_dt
-            frac = min(1.0, since / self.policy_dt)
+        if self.mode == "interpolate" and self.decim > 1 and self._last_policy_T is not None:
+            since = self._last_tick_T - self._last_policy_T + self.tick_ns
+            frac = min(1.0, since / self.policy_ns)
             arm = self._prev_target + frac * (self._target - self._prev_target)
         else:
             arm = self._target
@@ -244,28 +270,48 @@ class DeployRunner:
         self._sent_gripper = grip_cmd
         return command_messages(self.cfg, arm_cmd, grip_cmd if send_grip else None, 1.0 / self.rate_hz, action)
 
-    # Tick and policy schedules run on the measurement clock (joint-state stamps), absolute (each
-    # due time = previous + period), with half a loop period of tolerance: jitter does not skip
-    # or double a step, and a source faster than rate_hz still gives rate_hz ticks.
-    def _due(self, stamp_ns: int, due_ns: int | None) -> bool:
-        return due_ns is None or stamp_ns >= due_ns - 0.5 * self.tick_dt * 1e9
+    def _off(self, k: int) -> int:
+        """Offset (ns) of tick ``k`` from the episode's origin: exact, no float rounding."""
+        return k * self._sched_den // self._sched_num
 
-    @staticmethod
-    def _advance(due_ns: int | None, stamp_ns: int, period_s: float) -> int:
-        period = int(period_s * 1e9)
-        if due_ns is None or stamp_ns > due_ns + period:  # first step, or a whole period behind: resync
-            return stamp_ns + period
-        return due_ns + period
+    def _index_at(self, n: int) -> int:
+        """The last tick index whose time is at or before offset ``n`` (ns)."""
+        k = n * self._sched_num // self._sched_den
+        while self._off(k + 1) <= n:
+            k += 1
+        while k > 0 and self._off(k) > n:
+            k -= 1
+        return k
 
-    def _policy_due(self, stamp_ns: int) -> bool:
-        return self._due(stamp_ns, self._next_policy_ns)
+    def _select(self, latest):
+        """(scheduled time, joint state to use, policy tick?) for this tick, or None (nothing new)."""
+        if self._need_start or self._t0 is None:
+            if latest.stamp_ns == self._last_trigger_ns:
+                return None
+            return latest.stamp_ns, latest, True
+        n = latest.stamp_ns - self._t0
+        if n >= self._off(self._k_next):  # a schedule point has passed
+            k = self._index_at(n)
+            kp = k - k % self.decim
+            policy = kp >= self._k_policy
+            if policy:
+                k = kp
+                self._k_policy = kp + self.decim
+            self._k_next = k + 1
+            T = self._t0 + self._off(k)
+            return T, self.adapter.trigger_at(T) or latest, policy
+        if latest.stamp_ns != self._last_trigger_ns:  # a timer tick between schedule points: freshness only
+            return latest.stamp_ns, latest, False
+        return None
 
     def wants_tick(self) -> bool:
-        """Whether the newest joint state should trigger a tick (at most one per loop period)."""
+        """Whether the newest joint state makes a tick due (its scheduled time has passed)."""
         trig = self.adapter.latest_trigger()
-        if trig is None or trig.stamp_ns == self._last_trigger_ns:
+        if trig is None:
             return False
-        return self._due(trig.stamp_ns, self._next_tick_ns)
+        if self._need_start or self._t0 is None:
+            return trig.stamp_ns != self._last_trigger_ns
+        return trig.stamp_ns - self._t0 >= self._off(self._k_next)
 
     def stale_topics(self, now_ns: int) -> list[str]:
         return self.adapter.stale_topics(now_ns)
@@ -352,13 +398,24 @@ def run_live(runner: DeployRunner, source, sink, duration_s: float | None = None
                 sink.send(cmds[1:], now)  # gripper (policy steps) and the action record
                 window_ticks += 1
         if time.monotonic() >= next_status:
-            stale = runner.stale_topics(time.time_ns())
-            line = (f"rate {window_ticks / status_every_s:5.1f} Hz | obs->cmd p50 "
-                    f"{np.percentile(window, 50) if window else float('nan'):.3f} ms p99 "
-                    f"{np.percentile(window, 99) if window else float('nan'):.3f} ms | policy steps "
-                    f"{runner.stats.policy_steps} | holds {runner.stats.holds} | stale {stale or '-'}")
+            line = status_line(runner, window_ticks / status_every_s, window)
             (on_status or log.info)(line)
             window, window_ticks = [], 0
             next_status += status_every_s
     return {"ticks": runner.stats.ticks, "policy_steps": runner.stats.policy_steps, "holds": runner.stats.holds,
             "errors": runner.stats.errors, "latency": runner.stats.latency_summary(), "episodes": episodes_done}
+
+
+def status_line(runner: DeployRunner, rate: float, window: list[float], now_ns: int | None = None) -> str:
+    """The live status: rate, latency, steps, holds, stale topics and the errors since the last line."""
+    stale = runner.stale_topics(time.time_ns() if now_ns is None else now_ns)
+    errors = runner.stats.take_recent_errors()
+    line = (f"rate {rate:5.1f} Hz | obs->cmd p50 "
+            f"{np.percentile(window, 50) if window else float('nan'):.3f} ms p99 "
+            f"{np.percentile(window, 99) if window else float('nan'):.3f} ms | policy steps "
+            f"{runner.stats.policy_steps} | holds {runner.stats.holds} | stale {' '.join(stale) or '-'}")
+    if errors:
+        key, n = max(errors.items(), key=lambda kv: kv[1])
+        more = f" (+{len(errors) - 1} other)" if len(errors) > 1 else ""
+        line += f" | bad input x{n}: {key}{more}"
+    return line

@@ -5,7 +5,10 @@ other topic contributes its message closest to ``t`` within ``sync.slop_s``; fai
 latest message older than ``t`` provided ``t - stamp <= max_age_s`` (a slower sensor is held).  A
 topic with no such message is *stale*: no observation (the runner's watchdog holds the robot).
 Stamps are ``header.stamp``; a zero stamp falls back to the receive time.  A stamp going back (or
-far forward) is a clock jump: the buffers are cleared and :class:`ClockJumpError` says so.
+far forward) is a clock jump: the buffers are cleared and :class:`ClockJumpError` says so.  Far
+forward means the stamp advanced more than ``max_clock_jump_s`` beyond what the receive clock
+advanced since the topic's previous message: a topic that was silent (an outage) and resumes with
+stamps that kept pace with the receive clock is not a clock jump, it was stale meanwhile.
 """
 
 from __future__ import annotations
@@ -47,6 +50,7 @@ class TopicSync:
             self.by_topic.setdefault(tc.topic, []).append(part)
         self.buffers: dict[str, deque] = {part: deque(maxlen=self.BUFFER) for part in self.topics}
         self.last_stamp: dict[str, int] = {}
+        self.last_recv: dict[str, int] = {}
         self.counts = {part: 0 for part in self.topics}
 
     def push(self, topic: str, msg: Any, recv_ns: int) -> None:
@@ -59,9 +63,11 @@ class TopicSync:
             stamp = msg_stamp(msg, recv_ns)
             last = self.last_stamp.get(part)
             if last is not None:
-                back = (last - stamp) / 1e9
-                fwd = (stamp - last) / 1e9
-                if back > self.cfg.clock_tolerance_s or fwd > self.cfg.max_clock_jump_s:
+                back_ns = last - stamp
+                # forward: beyond the receive clock's own advance (an outage advances both)
+                fwd_ns = (stamp - last) - max(0, recv_ns - self.last_recv.get(part, recv_ns))
+                back, fwd = back_ns / 1e9, (stamp - last) / 1e9
+                if back_ns > round(self.cfg.clock_tolerance_s * 1e9) or fwd_ns > round(self.cfg.max_clock_jump_s * 1e9):
                     self.reset()
                     raise ClockJumpError(
                         f"clock jump on {topic}: stamp went {'back' if back > 0 else 'forward'} by "
@@ -71,6 +77,7 @@ class TopicSync:
                         "(use_sim_time?)."
                     )
             self.last_stamp[part] = stamp
+            self.last_recv[part] = recv_ns
             self.buffers[part].append(Stamped(stamp, recv_ns, msg))
             self.counts[part] += 1
 
@@ -78,6 +85,7 @@ class TopicSync:
         for b in self.buffers.values():
             b.clear()
         self.last_stamp.clear()
+        self.last_recv.clear()
 
     def _tf_edge(self, msg):
         for tr in msg.transforms:
@@ -89,12 +97,19 @@ class TopicSync:
         b = self.buffers["joint_states"]
         return b[-1] if b else None
 
+    def trigger_at(self, t_ns: int) -> Stamped | None:
+        """The freshest ``joint_states`` message stamped at or before ``t_ns`` (None: none buffered)."""
+        for s in reversed(self.buffers["joint_states"]):
+            if s.stamp_ns <= t_ns:
+                return s
+        return None
+
     def match(self, part: str, t_ns: int) -> Stamped | None:
         """The message of ``part`` for an observation at ``t_ns`` (None: stale)."""
         buf = self.buffers[part]
         if not buf:
             return None
-        slop = int(self.cfg.slop_s * 1e9)
+        slop = round(self.cfg.slop_s * 1e9)
         best = None
         for s in buf:
             d = abs(s.stamp_ns - t_ns)
@@ -105,7 +120,7 @@ class TopicSync:
         older = [s for s in buf if s.stamp_ns <= t_ns]
         if older:
             s = max(older, key=lambda s: s.stamp_ns)
-            if t_ns - s.stamp_ns <= int(self.topics[part].max_age_s * 1e9):
+            if t_ns - s.stamp_ns <= round(self.topics[part].max_age_s * 1e9):
                 return s
         return None
 
@@ -116,7 +131,7 @@ class TopicSync:
             return [self.topics["joint_states"].topic] + [tc.topic for p, tc in self.topics.items() if p != "joint_states" and not self.buffers[p]]
         t = trig[-1].stamp_ns
         out = []
-        if now_ns is not None and (now_ns - t) > self.topics["joint_states"].max_age_s * 1e9:
+        if now_ns is not None and (now_ns - t) > round(self.topics["joint_states"].max_age_s * 1e9):
             out.append(self.topics["joint_states"].topic)
         out += [tc.topic for p, tc in self.topics.items() if p != "joint_states" and self.match(p, t) is None]
         return out

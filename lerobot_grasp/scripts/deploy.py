@@ -74,8 +74,12 @@ def deploy(cfg: DeployConfig) -> dict:
         sink = McapSink(cfg.dry_run_out)
         try:
             result = run_recording(runner, source, sink)
+            if runner.stats.policy_steps == 0:
+                raise ValueError(f"{arg}: {no_observation_reason(runner)}; no dry-run file was written. "
+                                 "Fix the adapter config (topics, joint names, frames) or the recording")
         except BaseException:
             sink.writer.abort()
+            runner.close()
             raise
         sink.close()
         logging.info("%s", source.report.summary())
@@ -104,6 +108,18 @@ def deploy(cfg: DeployConfig) -> dict:
         os.replace(tmp, cfg.stats_out)
     logging.info("done: %s", json.dumps(result))
     return result
+
+
+def no_observation_reason(runner) -> str:
+    """Why a replay never produced an observation: the most frequent input error, else the stale topics."""
+    errors = runner.stats.errors
+    if errors:
+        key = max(errors, key=errors.get)
+        return f"no observation could be built from the replay ({key}, {errors[key]} times)"
+    stale = runner.stale_topics()
+    if stale:
+        return f"no observation could be built from the replay (no usable message on {', '.join(stale)})"
+    return "no observation could be built from the replay"
 
 
 def main() -> None:
