@@ -106,6 +106,8 @@ class Stats:
     errors: dict[str, int] = field(default_factory=dict)
     #: Errors since the last status line (what the live status shows).
     recent_errors: dict[str, int] = field(default_factory=dict)
+    #: The whole first line of each error key.
+    messages: dict[str, str] = field(default_factory=dict)
     latencies_ms: list[float] = field(default_factory=list)
     #: The subset of ticks that ran the policy (observation, inference, IK).
     policy_latencies_ms: list[float] = field(default_factory=list)
@@ -115,7 +117,9 @@ class Stats:
     breakdown: dict[str, list[float]] = field(default_factory=dict)
 
     def error(self, exc: Exception) -> None:
-        key = str(exc).split("\n")[0][:160]
+        line = str(exc).split("\n")[0]
+        key = line[:160]
+        self.messages[key] = line
         self.errors[key] = self.errors.get(key, 0) + 1
         self.recent_errors[key] = self.recent_errors.get(key, 0) + 1
 
@@ -417,5 +421,5 @@ def status_line(runner: DeployRunner, rate: float, window: list[float], now_ns: 
     if errors:
         key, n = max(errors.items(), key=lambda kv: kv[1])
         more = f" (+{len(errors) - 1} other)" if len(errors) > 1 else ""
-        line += f" | bad input x{n}: {key}{more}"
+        line += f" | bad input x{n}: {runner.stats.messages.get(key, key)}{more}"
     return line

@@ -115,7 +115,7 @@ def no_observation_reason(runner) -> str:
     errors = runner.stats.errors
     if errors:
         key = max(errors, key=errors.get)
-        return f"no observation could be built from the replay ({key}, {errors[key]} times)"
+        return f"no observation could be built from the replay ({runner.stats.messages.get(key, key).rstrip('.')}; {errors[key]} times)"
     stale = runner.stale_topics()
     if stale:
         return f"no observation could be built from the replay (no usable message on {', '.join(stale)})"
