@@ -55,3 +55,51 @@ def joint_pos_rollout(path, cfg: AdapterConfig, steps=30, seed=3, t0=T0, camera_
         w.close()
     env.close()
     return records, np.array(actions)
+
+
+def jittered_recording(path, cfg: AdapterConfig, hz=50.0, seconds=5.0, jitter_s=0.001, seed=0, gap=None,
+                       nan_at=(), t0=T0, delta=0.01):
+    """A robot recording written by the ``mcap_ros2`` writer (not ours): ``joint_states`` at ``hz``
+    with uniform +-``jitter_s`` stamp jitter, the cube pose with each state, and an arm command
+    published 1-3 ms after each state ("in response": target = that state's q + ``delta``).
+
+    State k has q = Q0 + 1e-4 k, so a converted frame's action and state identify their step.
+    ``gap=(k0, k1)`` drops states k0..k1-1 (and their commands); ``nan_at`` puts a NaN in those
+    states' positions.  Returns the number of states written.
+    """
+    from mcap_ros2.writer import Writer
+
+    from lerobot_grasp.deploy.ros2_types import msgdef
+
+    rng = np.random.default_rng(seed)
+    q0 = np.array([0.0, -0.3, 0.0, -2.2, 0.0, 2.0, 0.8])
+    names = list(cfg.robot.joint_names) + list(cfg.robot.finger_joint_names)
+    n = int(round(hz * seconds))
+    with open(path, "wb") as f:
+        w = Writer(f)
+        sch = {t: w.register_msgdef(t, msgdef(t)) for t in ("sensor_msgs/msg/JointState", "geometry_msgs/msg/PoseStamped",
+                                                             "trajectory_msgs/msg/JointTrajectory")}
+        for k in range(n):
+            if gap is not None and gap[0] <= k < gap[1]:
+                continue
+            t = t0 + int(round(k * 1e9 / hz + rng.uniform(-jitter_s, jitter_s) * 1e9))
+            stamp = {"sec": t // 1_000_000_000, "nanosec": t % 1_000_000_000}
+            q = q0 + 1e-4 * k
+            pos = q.tolist() + [0.02, 0.02]
+            if k in nan_at:
+                pos[3] = float("nan")
+            w.write_message(cfg.object_pose.topic, sch["geometry_msgs/msg/PoseStamped"],
+                            {"header": {"stamp": stamp, "frame_id": cfg.robot.base_frame},
+                             "pose": {"position": {"x": 0.5, "y": 0.0, "z": 0.02},
+                                      "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}}}, t, t)
+            w.write_message(cfg.joint_states.topic, sch["sensor_msgs/msg/JointState"],
+                            {"header": {"stamp": stamp, "frame_id": ""}, "name": names, "position": pos,
+                             "velocity": [0.0] * 9, "effort": []}, t, t)
+            tc = t + int(rng.uniform(1e6, 3e6))
+            w.write_message(cfg.commands.arm.topic, sch["trajectory_msgs/msg/JointTrajectory"],
+                            {"header": {"stamp": {"sec": 0, "nanosec": 0}, "frame_id": ""},
+                             "joint_names": list(cfg.robot.joint_names),
+                             "points": [{"positions": (q + delta).tolist(), "velocities": [], "accelerations": [],
+                                         "effort": [], "time_from_start": {"sec": 0, "nanosec": 20_000_000}}]}, tc, tc)
+        w.finish()
+    return n

@@ -95,8 +95,10 @@ def convert(recording: str | Path, cfg: AdapterConfig, repo_id: str, root: str |
     ds = LeRobotDataset.create(repo_id, opts.fps, dataset_features(cfg, opts), root=tmp_root,
                                robot_type=opts.robot_type, use_videos=bool(cfg.cameras), video_backend=video_backend())
     period = int(1e9 / opts.fps)
-    state = {"next_t": None, "pending": None, "last_js": None, "frames": 0, "episodes": 0, "ep_frames": 0,
-             "arm": None, "grip": None, "act": None, "skipped": 0, "fresh": True}
+    tol = period // 2  # a grid point takes the joint state nearest to it within half a period
+    state = {"g": None, "cand": None, "pending": None, "last_js": None, "frames": 0, "episodes": 0, "ep_frames": 0,
+             "arm": None, "grip": None, "act": None, "skipped": 0, "fresh": True, "cmds": 0, "missing": 0,
+             "gaps": [], "no_own": 0, "stale": 0, "nan": {}, "t0": None}
 
     def action_now() -> np.ndarray | None:
         if opts.action_mode == "joint_pos":
@@ -106,35 +108,98 @@ def convert(recording: str | Path, cfg: AdapterConfig, repo_id: str, root: str |
             return np.concatenate([normalize_joint_pos(state["arm"]), [float(gripper_to_action(grip))]])
         return state["act"]
 
-    def flush(done: bool) -> None:
+    def snapshot() -> tuple:
+        return action_now(), state["cmds"]
+
+    def flush(done: bool, snap: tuple) -> bool:
+        """Write the pending frame with ``snap``'s action; False if it had no command of its own."""
         pend = state["pending"]
+        state["pending"] = None
         if pend is None:
-            return
-        act = action_now()
+            return True
+        obs, cmds_at = pend
+        act, cmds = snap
         if act is None:
             state["skipped"] += 1
-        else:
-            frame = {"observation.state": pend.state.astype(np.float32),
-                     "observation.environment_state": pend.env_state.astype(np.float32),
-                     "action": np.clip(act, -1, 1).astype(np.float32), "next.done": np.array([done]), "task": opts.task}
-            for cam, img in pend.images.items():
-                frame[f"observation.images.{cam}"] = img
-            ds.add_frame(frame)
-            ctl.last_action[0] = np.clip(act, -1, 1)
-            state["frames"] += 1
-            state["ep_frames"] += 1
-        state["pending"] = None
+            return True
+        if cmds <= cmds_at:  # no command sent in response to this state: its action is unknown
+            state["no_own"] += 1
+            return False
+        frame = {"observation.state": obs.state.astype(np.float32),
+                 "observation.environment_state": obs.env_state.astype(np.float32),
+                 "action": np.clip(act, -1, 1).astype(np.float32), "next.done": np.array([done]), "task": opts.task}
+        for cam, img in obs.images.items():
+            frame[f"observation.images.{cam}"] = img
+        ds.add_frame(frame)
+        ctl.last_action[0] = np.clip(act, -1, 1)
+        state["frames"] += 1
+        state["ep_frames"] += 1
+        return True
 
-    def end_episode() -> None:
-        flush(done=True)
+    def save_episode() -> None:
         if state["ep_frames"]:
             ds.save_episode()
             state["episodes"] += 1
         state["ep_frames"] = 0
-        state["next_t"] = None
+        state["g"] = None
+
+    def end_episode() -> None:
+        if state["cand"] is not None:
+            finalize()
+        flush(done=True, snap=snapshot())
+        save_episode()
         adapter.reset()
         state["arm"] = state["grip"] = state["act"] = None
         state["fresh"] = True
+
+    def split(missing: int, at_ns: int) -> None:
+        """Frames lost (a gap shorter than episode_gap_s, or a state without its command): the episode
+        ends here and the next starts at the next aligned state, so no frame is paired across the hole."""
+        state["missing"] += missing
+        if len(state["gaps"]) < 20:
+            state["gaps"].append({"t_s": round((at_ns - state["t0"]) / 1e9, 4), "missing_frames": missing})
+        save_episode()
+
+    def finalize() -> None:
+        """The candidate state becomes the frame of grid point g; the previous frame gets its action."""
+        trig, snap = state["cand"]
+        state["cand"] = None
+        if not flush(done=False, snap=snap):
+            split(1, trig.stamp_ns)  # the previous frame was dropped: the episode ends before it
+        obs = adapter.observation(trig)
+        if obs is None:  # other topics not there (yet): no frame at this grid point
+            state["stale"] += 1
+            state["g"] = state["g"] + period if state["g"] is not None else None
+            return
+        if state["fresh"]:  # an episode starts at rest: previous action = hold where it is
+            ctl.last_action[0] = ctl.rest_action(obs.q[None], np.array([np.mean(obs.fingers)]))[0]
+            obs = adapter.observation(trig)
+            state["fresh"] = False
+        state["pending"] = (obs, snap[1])
+        state["g"] = (state["g"] if state["g"] is not None else trig.stamp_ns) + period
+
+    def on_state(trig) -> None:
+        s = trig.stamp_ns
+        while True:
+            g = state["g"]
+            if g is None:  # an episode's (or a split's) first frame: the grid starts here
+                state["cand"] = (trig, snapshot())
+                finalize()
+                return
+            if s < g - tol:  # between frames (a recording faster than fps)
+                return
+            cand = state["cand"]
+            if s <= g + tol and (cand is None or abs(s - g) < abs(cand[0].stamp_ns - g)):
+                state["cand"] = (trig, snapshot())
+                return
+            if cand is not None:  # the candidate was the nearest: it is the frame; s may be the next one's
+                finalize()
+                continue
+            # no state within the tolerance of g: a gap
+            missing = max(1, int(round((s - g) / period)))
+            flush(done=True, snap=snapshot())
+            split(missing, g)
+            state["g"] = None
 
     try:
         for topic, msg, t_ns in tqdm(source.messages(), desc="convert", unit="msg"):
@@ -142,14 +207,21 @@ def convert(recording: str | Path, cfg: AdapterConfig, repo_id: str, root: str |
                 if json.loads(msg.data).get("event") == "start":
                     end_episode()
                 continue
+            if not _finite(msg):  # a NaN/inf sample: skipped (as the runner does), counted
+                state["nan"][topic] = state["nan"].get(topic, 0) + 1
+                continue
             if topic == arm_topic:
                 state["arm"] = parse_positions(msg, cfg.robot.joint_names) * cfg.angle_scale
+                if opts.action_mode == "joint_pos":
+                    state["cmds"] += 1
                 continue
             if topic == grip_topic:
                 state["grip"] = float(np.mean(parse_positions(msg, cfg.robot.finger_joint_names))) * cfg.length_scale
                 continue
             if topic == cfg.commands.action_topic:
                 state["act"] = np.asarray(msg.data, dtype=float)
+                if opts.action_mode != "joint_pos":
+                    state["cmds"] += 1
                 continue
             stamp = msg_stamp(msg, t_ns)
             if state["last_js"] is not None and abs(stamp - state["last_js"]) > opts.episode_gap_s * 1e9:
@@ -164,20 +236,9 @@ def convert(recording: str | Path, cfg: AdapterConfig, repo_id: str, root: str |
                 continue
             trig = adapter.latest_trigger()
             state["last_js"] = trig.stamp_ns
-            if state["next_t"] is not None and trig.stamp_ns < state["next_t"]:
-                continue
-            flush(done=False)  # the previous frame gets its action (and becomes "previous action")
-            obs = adapter.observation(trig)
-            if obs is None:  # other topics not there yet
-                continue
-            if state["fresh"]:  # an episode starts at rest: previous action = hold where it is
-                ctl.last_action[0] = ctl.rest_action(obs.q[None], np.array([np.mean(obs.fingers)]))[0]
-                obs = adapter.observation(trig)
-                state["fresh"] = False
-            state["pending"] = obs
-            state["next_t"] = (state["next_t"] or trig.stamp_ns) + period
-            while state["next_t"] <= trig.stamp_ns:
-                state["next_t"] += period
+            if state["t0"] is None:
+                state["t0"] = trig.stamp_ns
+            on_state(trig)
         end_episode()
         ds.finalize()
     except BaseException:
@@ -190,4 +251,29 @@ def convert(recording: str | Path, cfg: AdapterConfig, repo_id: str, root: str |
         raise AdapterError(f"{recording}: no frame could be built (are the topics' stamps overlapping? {source.report.summary()})")
     tmp_root.rename(root)
     return {"episodes": state["episodes"], "frames": state["frames"], "skipped_frames_without_action": state["skipped"],
+            "missing_frames": state["missing"], "gaps": state["gaps"], "frames_without_own_command": state["no_own"],
+            "frames_with_stale_topics": state["stale"], "nan_samples_skipped": state["nan"],
             "recording": source.report.summary(), "root": str(root)}
+
+
+def _finite(msg) -> bool:
+    """False for a sample with NaN/inf values (joint states, poses, TF, commands)."""
+    vals = []
+    if hasattr(msg, "position") and hasattr(msg, "name"):  # JointState
+        vals = list(msg.position) + list(msg.velocity)
+    elif hasattr(msg, "pose"):  # PoseStamped
+        p, o = msg.pose.position, msg.pose.orientation
+        vals = [p.x, p.y, p.z, o.x, o.y, o.z, o.w]
+    elif hasattr(msg, "transforms"):
+        for tr in msg.transforms:
+            t, r = tr.transform.translation, tr.transform.rotation
+            vals += [t.x, t.y, t.z, r.x, r.y, r.z, r.w]
+    elif hasattr(msg, "points"):
+        for pt in msg.points:
+            vals += list(pt.positions)
+    elif hasattr(msg, "data") and not isinstance(msg.data, (str, bytes, bytearray)):
+        try:
+            vals = [float(v) for v in msg.data]
+        except (TypeError, ValueError):
+            return True
+    return bool(np.all(np.isfinite(np.asarray(vals, dtype=float)))) if vals else True
