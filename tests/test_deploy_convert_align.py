@@ -47,3 +47,60 @@ def test_gap_is_reported_not_misaligned(tmp_path):
     ep = np.asarray(ds.hf_dataset["episode_index"])
     for e in np.unique(ep):
         assert (np.diff(ks[ep == e]) == 1).all()
+
+
+def _cli(monkeypatch, *args):
+    """``lerobot-grasp-convert`` in this process (a new interpreter costs ~10 s): its exit message."""
+    import sys
+
+    from lerobot_grasp.scripts import convert as script
+
+    monkeypatch.setattr(sys, "argv", ["lerobot-grasp-convert", *args])
+    with pytest.raises(SystemExit) as exc:
+        script.main()
+    return str(exc.value.code)
+
+
+def test_cli_errors_are_one_line(tmp_path, monkeypatch):
+    from rosbags.rosbag2 import Writer
+
+    from lerobot_grasp.deploy.ros2_types import Header, JointState, ns_to_stamp, typestore
+
+    cfg = AdapterConfig()
+    good = tmp_path / "good.mcap"
+    jittered_recording(good, cfg, seconds=2.0)
+    data = good.read_bytes()
+    (tmp_path / "cut.mcap").write_bytes(data[: len(data) // 2])
+    (tmp_path / "empty.mcap").write_bytes(b"")
+    with Writer(tmp_path / "bag", version=9) as w:
+        c = w.add_connection("/joint_states", "sensor_msgs/msg/JointState", typestore=typestore())
+        w.write(c, 1, JointState(header=Header(stamp=ns_to_stamp(1)), name=["a"], position=[0.0], velocity=[0.0], effort=[]).serialize())
+    (tmp_path / "db3.mcap").write_bytes(next((tmp_path / "bag").glob("*.db3")).read_bytes())
+    other = AdapterConfig.from_dict({"robot": {"joint_names": [f"panda_joint{i}" if i != 4 else "joint_4" for i in range(1, 8)]}})
+    jittered_recording(tmp_path / "noj4.mcap", other, seconds=1.0)
+    conf = "configs/deploy_panda_ros2.yaml"
+    cases = {
+        "cut.mcap": (["--strict=true"], "strict mode"),
+        "empty.mcap": ([], "is empty"),
+        "db3.mcap": ([], "rosbag2 SQLite (.db3) file"),
+        "noj4.mcap": ([], "['panda_joint4'] not in the message"),
+    }
+    import os
+
+    monkeypatch.chdir(os.path.dirname(os.path.dirname(__file__)))
+    for name, (extra, want) in cases.items():
+        root = tmp_path / f"ds_{name}"
+        msg = _cli(monkeypatch, f"--input={tmp_path / name}", f"--adapter.config={conf}", f"--root={root}", "--fps=50", *extra)
+        assert msg.startswith("lerobot-grasp-convert: error: ") and "\n" not in msg and want in msg, (name, msg)
+        assert str(tmp_path / name) in msg, msg  # names the file
+        assert not root.exists() and not any(tmp_path.glob(f".ds_{name}*")), name  # nothing half-written
+
+
+def test_nan_sample_is_skipped_and_counted(tmp_path):
+    cfg = AdapterConfig()
+    n = jittered_recording(tmp_path / "nan.mcap", cfg, hz=50, seconds=2.0, nan_at=(40,))
+    info = convert(tmp_path / "nan.mcap", cfg, "local/jit", tmp_path / "ds", ConvertOptions(fps=50))
+    assert info["nan_samples_skipped"] == {"/joint_states": 1}
+    ds, ks, ka = _steps(tmp_path / "ds")
+    assert (ka == ks).all() and 40 not in ks and len(ds) == n - 1
+    assert info["missing_frames"] == 1

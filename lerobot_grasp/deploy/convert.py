@@ -34,6 +34,7 @@ from lerobot_grasp.deploy.config import AdapterConfig, AdapterError, ClockJumpEr
 from lerobot_grasp.deploy.sync import msg_stamp
 from lerobot_grasp.deploy.bridge import EPISODE_TOPIC
 from lerobot_grasp.deploy.commands import parse_positions
+from lerobot_grasp.deploy.mcap_io import RecordingError
 from lerobot_grasp.deploy.sources import RecordingSource, check_recording_topics
 from lerobot_grasp.datasets.features import vector_features
 from lerobot_grasp.envs.names import ROBOT_TYPE
@@ -78,7 +79,13 @@ def convert(recording: str | Path, cfg: AdapterConfig, repo_id: str, root: str |
         raise FileExistsError(f"{root} exists; choose a new --root (a dataset is never overwritten)")
     source = RecordingSource(recording, strict=opts.strict)
     topics = source.topic_types()
-    check_recording_topics(cfg, topics)
+    if not topics:
+        raise RecordingError(f"{recording}: no message could be read (damaged or cut before its first chunk?); "
+                             "check the file, or record again")
+    try:
+        check_recording_topics(cfg, topics)
+    except AdapterError as exc:  # one line for the command line
+        raise AdapterError(str(exc).replace(":\n  ", ": ").replace("\n  ", "; ")) from None
     arm_topic = cfg.commands.arm.topic
     grip_topic = cfg.commands.gripper.topic
     if opts.action_mode == "joint_pos":
@@ -98,7 +105,7 @@ def convert(recording: str | Path, cfg: AdapterConfig, repo_id: str, root: str |
     tol = period // 2  # a grid point takes the joint state nearest to it within half a period
     state = {"g": None, "cand": None, "pending": None, "last_js": None, "frames": 0, "episodes": 0, "ep_frames": 0,
              "arm": None, "grip": None, "act": None, "skipped": 0, "fresh": True, "cmds": 0, "missing": 0,
-             "gaps": [], "no_own": 0, "stale": 0, "nan": {}, "t0": None}
+             "gaps": [], "no_own": 0, "stale": 0, "nan": {}, "t0": None, "close": None}
 
     def action_now() -> np.ndarray | None:
         if opts.action_mode == "joint_pos":
@@ -110,6 +117,17 @@ def convert(recording: str | Path, cfg: AdapterConfig, repo_id: str, root: str |
 
     def snapshot() -> tuple:
         return action_now(), state["cmds"]
+
+    def note_state(stamp: int) -> None:
+        """A state sample (usable or not) near the next grid point ends the pending frame's command window."""
+        if state["close"] is None and state["g"] is not None and stamp >= state["g"] - period // 4:
+            state["close"] = snapshot()
+
+    def window() -> tuple:
+        """The pending frame's action: the last command before the next frame's time."""
+        snap = state["close"] if state["close"] is not None else snapshot()
+        state["close"] = None
+        return snap
 
     def flush(done: bool, snap: tuple) -> bool:
         """Write the pending frame with ``snap``'s action; False if it had no command of its own."""
@@ -146,7 +164,7 @@ def convert(recording: str | Path, cfg: AdapterConfig, repo_id: str, root: str |
     def end_episode() -> None:
         if state["cand"] is not None:
             finalize()
-        flush(done=True, snap=snapshot())
+        flush(done=True, snap=window())
         save_episode()
         adapter.reset()
         state["arm"] = state["grip"] = state["act"] = None
@@ -164,7 +182,7 @@ def convert(recording: str | Path, cfg: AdapterConfig, repo_id: str, root: str |
         """The candidate state becomes the frame of grid point g; the previous frame gets its action."""
         trig, snap = state["cand"]
         state["cand"] = None
-        if not flush(done=False, snap=snap):
+        if not flush(done=False, snap=window()):
             split(1, trig.stamp_ns)  # the previous frame was dropped: the episode ends before it
         obs = adapter.observation(trig)
         if obs is None:  # other topics not there (yet): no frame at this grid point
@@ -178,10 +196,13 @@ def convert(recording: str | Path, cfg: AdapterConfig, repo_id: str, root: str |
         state["pending"] = (obs, snap[1])
         state["g"] = (state["g"] if state["g"] is not None else trig.stamp_ns) + period
 
-    def on_state(trig) -> None:
-        s = trig.stamp_ns
+    def on_state(trig, s: int) -> None:
+        """A state sample at stamp ``s``; ``trig`` None for an unusable one (NaN): it is never a frame."""
         while True:
+            note_state(s)
             g = state["g"]
+            if g is None and trig is None:
+                return
             if g is None:  # an episode's (or a split's) first frame: the grid starts here
                 state["cand"] = (trig, snapshot())
                 finalize()
@@ -189,15 +210,19 @@ def convert(recording: str | Path, cfg: AdapterConfig, repo_id: str, root: str |
             if s < g - tol:  # between frames (a recording faster than fps)
                 return
             cand = state["cand"]
-            if s <= g + tol and (cand is None or abs(s - g) < abs(cand[0].stamp_ns - g)):
+            if trig is not None and s <= g + tol and (cand is None or abs(s - g) < abs(cand[0].stamp_ns - g)):
+                if state["close"] is None:
+                    state["close"] = snapshot()
                 state["cand"] = (trig, snapshot())
                 return
             if cand is not None:  # the candidate was the nearest: it is the frame; s may be the next one's
                 finalize()
                 continue
+            if s <= g + tol:  # an unusable sample; a later one may still be near enough
+                return
             # no state within the tolerance of g: a gap
             missing = max(1, int(round((s - g) / period)))
-            flush(done=True, snap=snapshot())
+            flush(done=True, snap=window())
             split(missing, g)
             state["g"] = None
 
@@ -209,14 +234,16 @@ def convert(recording: str | Path, cfg: AdapterConfig, repo_id: str, root: str |
                 continue
             if not _finite(msg):  # a NaN/inf sample: skipped (as the runner does), counted
                 state["nan"][topic] = state["nan"].get(topic, 0) + 1
+                if topic == cfg.joint_states.topic and state["g"] is not None:
+                    on_state(None, msg_stamp(msg, t_ns))
                 continue
             if topic == arm_topic:
-                state["arm"] = parse_positions(msg, cfg.robot.joint_names) * cfg.angle_scale
+                state["arm"] = _positions(msg, cfg.robot.joint_names, topic) * cfg.angle_scale
                 if opts.action_mode == "joint_pos":
                     state["cmds"] += 1
                 continue
             if topic == grip_topic:
-                state["grip"] = float(np.mean(parse_positions(msg, cfg.robot.finger_joint_names))) * cfg.length_scale
+                state["grip"] = float(np.mean(_positions(msg, cfg.robot.finger_joint_names, topic))) * cfg.length_scale
                 continue
             if topic == cfg.commands.action_topic:
                 state["act"] = np.asarray(msg.data, dtype=float)
@@ -238,9 +265,13 @@ def convert(recording: str | Path, cfg: AdapterConfig, repo_id: str, root: str |
             state["last_js"] = trig.stamp_ns
             if state["t0"] is None:
                 state["t0"] = trig.stamp_ns
-            on_state(trig)
+            on_state(trig, trig.stamp_ns)
         end_episode()
         ds.finalize()
+    except AdapterError as exc:  # bad content: say where (the dataset is not written)
+        shutil.rmtree(tmp_root, ignore_errors=True)
+        at = f" at {(state['last_js'] - state['t0']) / 1e9:.3f} s" if state["t0"] is not None and state["last_js"] is not None else ""
+        raise AdapterError(f"{recording}{at}: {exc}") from None
     except BaseException:
         shutil.rmtree(tmp_root, ignore_errors=True)
         raise
@@ -277,3 +308,12 @@ def _finite(msg) -> bool:
         except (TypeError, ValueError):
             return True
     return bool(np.all(np.isfinite(np.asarray(vals, dtype=float)))) if vals else True
+
+
+
+def _positions(msg, names: list[str], topic: str) -> np.ndarray:
+    try:
+        return parse_positions(msg, names)
+    except ValueError as exc:
+        raise AdapterError(f"{topic}: {exc}; set robot.joint_names / robot.finger_joint_names in the adapter "
+                           "config to the names the robot's controllers use") from None

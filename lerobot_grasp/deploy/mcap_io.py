@@ -118,7 +118,7 @@ def iter_mcap(
     if not path.is_file():
         raise FileNotFoundError(f"recording {path} does not exist")
     if path.stat().st_size == 0:
-        raise RecordingError(f"{path} is empty (0 bytes): not a recording")
+        raise RecordingError(f"{path} is empty (0 bytes): not a recording; the recorder wrote nothing, record again")
     report = report if report is not None else ReadReport(str(path))
     schemas: dict[int, Schema] = {}
     channels: dict[int, Channel] = {}
@@ -167,7 +167,8 @@ def iter_mcap(
                 break
             except InvalidMagic as exc:
                 if chunk_no == 0 and report.messages == 0:
-                    raise RecordingError(f"{path} is not an MCAP file ({exc}); for rosbag2 .db3 give the bag folder or .db3 file") from exc
+                    # ``from None``: the CLI prints the innermost cause, which would drop the path and the hint
+                    raise RecordingError(_not_mcap(path, exc)) from None
                 report.truncated = f"bad data after {report.messages} messages ({exc})"
                 damage(report.truncated)
                 break
@@ -196,3 +197,15 @@ def iter_mcap(
                 if out is not None:
                     report.messages += 1
                     yield out
+
+
+def _not_mcap(path: Path, exc: BaseException) -> str:
+    """The message for a file that is not MCAP, naming what it is where that is recognisable."""
+    with open(path, "rb") as f:
+        head = f.read(16)
+    if head.startswith(b"SQLite format 3"):
+        return (f"{path} is a rosbag2 SQLite (.db3) file, not MCAP: rename it to .db3 "
+                "(or give its bag folder) and convert that")
+    if head.startswith(b"#ROSBAG"):
+        return f"{path} is a ROS 1 bag, not a ROS 2 MCAP file: rename it to .bag, or convert it with rosbags-convert"
+    return f"{path} is not an MCAP file ({exc}); give an .mcap recording, a rosbag2 bag folder or its .db3 file"

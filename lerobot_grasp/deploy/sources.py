@@ -90,7 +90,7 @@ class RecordingSource:
         """topic -> type, from a quick scan (used to report missing topics)."""
         out = {}
         if self.path.suffix == ".mcap":
-            for topic, rtype, _t, _m in iter_mcap(self.path, None, ReadReport(str(self.path)), False):
+            for topic, rtype, _t, _m in iter_mcap(self.path, None, ReadReport(str(self.path)), self.strict):
                 out.setdefault(topic, rtype)
             return out
         from rosbags.highlevel import AnyReader
