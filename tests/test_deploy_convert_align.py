@@ -94,6 +94,12 @@ def test_cli_errors_are_one_line(tmp_path, monkeypatch):
         assert msg.startswith("lerobot-grasp-convert: error: ") and "\n" not in msg and want in msg, (name, msg)
         assert str(tmp_path / name) in msg, msg  # names the file
         assert not root.exists() and not any(tmp_path.glob(f".ds_{name}*")), name  # nothing half-written
+    # and the installed command itself: one line on stderr, no traceback, non-zero exit
+    from cli_helpers import run
+
+    proc = run("lerobot-grasp-convert", f"--input={tmp_path / 'db3.mcap'}", f"--adapter.config={conf}", f"--root={tmp_path / 'p'}")
+    err = [line for line in proc.stderr.splitlines() if "error" in line.lower() or "Traceback" in line]
+    assert proc.returncode != 0 and "Traceback" not in proc.stderr and len(err) == 1 and "rename it to .db3" in err[0], proc.stderr
 
 
 def test_nan_sample_is_skipped_and_counted(tmp_path):
@@ -104,3 +110,37 @@ def test_nan_sample_is_skipped_and_counted(tmp_path):
     ds, ks, ka = _steps(tmp_path / "ds")
     assert (ka == ks).all() and 40 not in ks and len(ds) == n - 1
     assert info["missing_frames"] == 1
+
+
+def test_converted_dataset_on_disk_has_the_sim_recorders_names_and_robot_type(tmp_path):
+    """Through LeRobotDataset's meta: the converted dataset against the shipped sim recording
+    (datasets/grasp_cube_expert_state, recorded by the sim recorder in joint_pos mode)."""
+    from pathlib import Path
+
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset, LeRobotDatasetMetadata
+
+    from lerobot_grasp.datasets.features import dataset_features as recorder_features
+    from lerobot_grasp.deploy.convert import dataset_features
+    from lerobot_grasp.envs.configs import GraspCubeEnv
+    from lerobot_grasp.envs.names import ROBOT_TYPE
+
+    cfg = AdapterConfig()
+    jittered_recording(tmp_path / "r.mcap", cfg, seconds=1.0)
+    convert(tmp_path / "r.mcap", cfg, "local/names", tmp_path / "ds", ConvertOptions(fps=50))
+    conv = LeRobotDataset("local/names", root=tmp_path / "ds").meta
+    sim = LeRobotDatasetMetadata("local/sample", root=Path(__file__).resolve().parents[1] / "datasets/grasp_cube_expert_state")
+    assert conv.robot_type == sim.robot_type == ROBOT_TYPE
+    assert not hasattr(ConvertOptions(), "robot_type")  # not an option: the contract's, always
+    for key in ("observation.state", "observation.environment_state", "action", "next.done"):
+        for attr in ("names", "shape", "dtype"):
+            assert conv.features[key][attr] == sim.features[key][attr], (key, attr)
+    # every action mode: the converter's features are the sim recorder's
+    for mode in ("joint_pos", "joint_vel", "ee_delta", "ee_delta_pos", "ee_delta_pos_yaw"):
+        env = GraspCubeEnv(action_mode=mode).make_batched(1, num_threads=1)
+        try:
+            rec = recorder_features(env, [], use_videos=False)
+        finally:
+            env.close()
+        ours = dataset_features(cfg, ConvertOptions(action_mode=mode))
+        for key in ("observation.state", "observation.environment_state", "action"):
+            assert ours[key] == rec[key], (mode, key)

@@ -13,9 +13,14 @@ Features (as the GraspCube sim datasets):
 * ``next.done`` (true on an episode's last frame).  ``next.reward`` / ``next.success`` are not
   written: a robot recording carries no reward, and inventing one would be worse than none.
 
-Frames are sampled at ``fps`` on the ``joint_states`` clock; a frame's action is the last command
-sent before the next frame.  Episodes split at gaps longer than ``episode_gap_s`` or at the sim
-bridge's episode events.  The dataset is written to a temporary directory and moved into place
+Frames sit on an ``fps`` grid on the ``joint_states`` clock: a grid point takes the joint state
+nearest to it within half a period (so stamp jitter neither drops nor shifts frames), and a
+frame's action is the last command sent before the next frame's state (the command sent in
+response to the frame's state).  What cannot be aligned is reported, never paired
+with a neighbour: a grid point without a state (``missing_frames``, ``gaps``: the episode splits
+there), a state no command followed (``frames_without_own_command``: dropped, the episode
+splits), NaN/inf samples (skipped, ``nan_samples_skipped``).  Episodes also split at gaps longer
+than ``episode_gap_s`` or at the sim bridge's episode events.  The dataset is written to a temporary directory and moved into place
 when complete.
 """
 
@@ -53,7 +58,6 @@ class ConvertOptions:
     episode_gap_s: float = 1.0
     image_size: tuple[int, int] = (128, 128)
     strict: bool = False
-    robot_type: str = ROBOT_TYPE
 
 
 def dataset_features(cfg: AdapterConfig, opts: ConvertOptions) -> dict:
@@ -100,12 +104,12 @@ def convert(recording: str | Path, cfg: AdapterConfig, repo_id: str, root: str |
     if tmp_root.exists():
         shutil.rmtree(tmp_root)
     ds = LeRobotDataset.create(repo_id, opts.fps, dataset_features(cfg, opts), root=tmp_root,
-                               robot_type=opts.robot_type, use_videos=bool(cfg.cameras), video_backend=video_backend())
+                               robot_type=ROBOT_TYPE, use_videos=bool(cfg.cameras), video_backend=video_backend())
     period = int(1e9 / opts.fps)
     tol = period // 2  # a grid point takes the joint state nearest to it within half a period
     state = {"g": None, "cand": None, "pending": None, "last_js": None, "frames": 0, "episodes": 0, "ep_frames": 0,
              "arm": None, "grip": None, "act": None, "skipped": 0, "fresh": True, "cmds": 0, "missing": 0,
-             "gaps": [], "no_own": 0, "stale": 0, "nan": {}, "t0": None, "close": None}
+             "gaps": [], "no_own": 0, "stale": 0, "nan": {}, "t0": None, "close": None, "close_d": None}
 
     def action_now() -> np.ndarray | None:
         if opts.action_mode == "joint_pos":
@@ -119,14 +123,15 @@ def convert(recording: str | Path, cfg: AdapterConfig, repo_id: str, root: str |
         return action_now(), state["cmds"]
 
     def note_state(stamp: int) -> None:
-        """A state sample (usable or not) near the next grid point ends the pending frame's command window."""
-        if state["close"] is None and state["g"] is not None and stamp >= state["g"] - period // 4:
-            state["close"] = snapshot()
+        """The pending frame's command window ends at the state sample (usable or not) nearest the next grid point."""
+        g = state["g"]
+        if g is not None and abs(stamp - g) <= tol and (state["close_d"] is None or abs(stamp - g) < state["close_d"]):
+            state["close"], state["close_d"] = snapshot(), abs(stamp - g)
 
     def window() -> tuple:
         """The pending frame's action: the last command before the next frame's time."""
         snap = state["close"] if state["close"] is not None else snapshot()
-        state["close"] = None
+        state["close"] = state["close_d"] = None
         return snap
 
     def flush(done: bool, snap: tuple) -> bool:
@@ -211,8 +216,6 @@ def convert(recording: str | Path, cfg: AdapterConfig, repo_id: str, root: str |
                 return
             cand = state["cand"]
             if trig is not None and s <= g + tol and (cand is None or abs(s - g) < abs(cand[0].stamp_ns - g)):
-                if state["close"] is None:
-                    state["close"] = snapshot()
                 state["cand"] = (trig, snapshot())
                 return
             if cand is not None:  # the candidate was the nearest: it is the frame; s may be the next one's
