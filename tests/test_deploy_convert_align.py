@@ -45,8 +45,10 @@ def test_gap_is_reported_not_misaligned(tmp_path):
     assert info["missing_frames"] == 5 and len(info["gaps"]) == 1
     # no episode spans the gap: each episode's frames are consecutive control steps
     ep = np.asarray(ds.hf_dataset["episode_index"])
+    done = np.asarray(ds.hf_dataset["next.done"]).reshape(-1)
     for e in np.unique(ep):
         assert (np.diff(ks[ep == e]) == 1).all()
+        assert done[ep == e][-1] and not done[ep == e][:-1].any()  # the frame before the gap ends its episode
 
 
 def _cli(monkeypatch, *args):

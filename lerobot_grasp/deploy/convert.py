@@ -109,7 +109,7 @@ def convert(recording: str | Path, cfg: AdapterConfig, repo_id: str, root: str |
     tol = period // 2  # a grid point takes the joint state nearest to it within half a period
     state = {"g": None, "cand": None, "pending": None, "last_js": None, "frames": 0, "episodes": 0, "ep_frames": 0,
              "arm": None, "grip": None, "act": None, "skipped": 0, "fresh": True, "cmds": 0, "missing": 0,
-             "gaps": [], "no_own": 0, "stale": 0, "nan": {}, "t0": None, "close": None, "close_d": None}
+             "gaps": [], "no_own": 0, "stale": 0, "nan": {}, "t0": None, "close": None, "close_d": None, "ready": None}
 
     def action_now() -> np.ndarray | None:
         if opts.action_mode == "joint_pos":
@@ -153,13 +153,19 @@ def convert(recording: str | Path, cfg: AdapterConfig, repo_id: str, root: str |
                  "action": np.clip(act, -1, 1).astype(np.float32), "next.done": np.array([done]), "task": opts.task}
         for cam, img in obs.images.items():
             frame[f"observation.images.{cam}"] = img
-        ds.add_frame(frame)
+        if state["ready"] is not None:  # a frame is written once the next one exists (or its episode ends)
+            ds.add_frame(state["ready"])
+        state["ready"] = frame
         ctl.last_action[0] = np.clip(act, -1, 1)
         state["frames"] += 1
         state["ep_frames"] += 1
         return True
 
     def save_episode() -> None:
+        if state["ready"] is not None:  # the episode's last frame: done
+            state["ready"]["next.done"] = np.array([True])
+            ds.add_frame(state["ready"])
+            state["ready"] = None
         if state["ep_frames"]:
             ds.save_episode()
             state["episodes"] += 1
@@ -192,7 +198,9 @@ def convert(recording: str | Path, cfg: AdapterConfig, repo_id: str, root: str |
         obs = adapter.observation(trig)
         if obs is None:  # other topics not there (yet): no frame at this grid point
             state["stale"] += 1
-            state["g"] = state["g"] + period if state["g"] is not None else None
+            if state["ep_frames"]:
+                split(1, trig.stamp_ns)
+            state["g"] = None  # the grid starts again at the next usable state
             return
         if state["fresh"]:  # an episode starts at rest: previous action = hold where it is
             ctl.last_action[0] = ctl.rest_action(obs.q[None], np.array([np.mean(obs.fingers)]))[0]
