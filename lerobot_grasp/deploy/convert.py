@@ -301,6 +301,8 @@ def convert(recording: str | Path, cfg: AdapterConfig, repo_id: str, root: str |
 def _finite(msg) -> bool:
     """False for a sample with NaN/inf values (joint states, poses, TF, commands)."""
     vals = []
+    if hasattr(msg, "encoding") or hasattr(msg, "format"):  # images: decoded (and checked) by the adapter
+        return True
     if hasattr(msg, "position") and hasattr(msg, "name"):  # JointState
         vals = list(msg.position) + list(msg.velocity)
     elif hasattr(msg, "pose"):  # PoseStamped
