@@ -14,6 +14,7 @@ Every source yields decoded messages read by attribute, what the adapter consume
 
 from __future__ import annotations
 
+import logging
 import os
 import time
 from collections import deque
@@ -22,6 +23,8 @@ from pathlib import Path
 from lerobot_grasp.deploy.config import AdapterConfig, AdapterError, TopicConfig
 from lerobot_grasp.deploy.mcap_io import ReadReport, RecordingError, iter_mcap
 from lerobot_grasp.deploy.ros2_types import dds_topic_name, dds_type, normalize_type_name
+
+log = logging.getLogger(__name__)
 
 #: A loopback-only Cyclone DDS configuration (rehearsals and tests: no traffic leaves the host).
 LOOPBACK_URI = (
@@ -175,6 +178,7 @@ class DdsSource:
         self.readers: dict[str, tuple[TopicConfig, object]] = {}
         self.waitset = WaitSet(self.dp)
         self._conds = []
+        self.left: set[str] = set()  # topics whose every publisher left (reported once, until data returns)
         topics = {tc.topic: tc for tc in cfg.input_topics().values()}
         topics.update({tc.topic: tc for tc in (extra or {}).values()})
         for topic, tc in topics.items():
@@ -191,6 +195,18 @@ class DdsSource:
         now = time.time_ns()
         for topic, (_tc, r) in self.readers.items():
             for msg in r.take(N=64):
+                # A publisher leaving (or disposing) arrives as a data-less sample (cyclonedds
+                # ``InvalidSample``, ``valid_data`` false): a state change, never a message.
+                info = getattr(msg, "sample_info", None)
+                if info is not None and not info.valid_data:
+                    if topic not in self.left and r.get_subscription_matched_status().current_count == 0:
+                        self.left.add(topic)
+                        log.warning("%s: the publisher left (no writer on domain %d): holding until it returns",
+                                    topic, self.dp.get_domain_id())
+                    continue
+                if topic in self.left:
+                    self.left.discard(topic)
+                    log.info("%s: a publisher is back, data flows again", topic)
                 out.append((topic, msg, now))
         return out
 
