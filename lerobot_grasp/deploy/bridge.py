@@ -26,6 +26,7 @@ import numpy as np
 from lerobot_grasp.deploy.config import AdapterConfig, TopicConfig
 from lerobot_grasp.deploy.commands import parse_positions
 from lerobot_grasp.deploy.ros2_types import Header, JointState, Point, Pose, PoseStamped, Quaternion, String, ns_to_stamp
+from lerobot_grasp.deploy.sources import is_valid_sample
 from lerobot_grasp.envs.scene import PHYSICS_DT
 from lerobot_grasp.envs.vector_env import ManipulationVectorEnv
 
@@ -75,12 +76,13 @@ class EpisodeResult:
 
 class SimBridge:
     def __init__(self, cfg: AdapterConfig, action_mode: str = "ee_delta_pos_yaw", curriculum_level: int = 3,
-                 rate_hz: float = 50.0, command_wait: float = 0.5, loopback: bool = True, dp=None) -> None:
+                 rate_hz: float = 50.0, command_wait: float = 0.5, loopback: bool = True, dp=None,
+                 interface: str | None = None) -> None:
         from cyclonedds.core import InstanceState, ReadCondition, SampleState, ViewState, WaitSet
         from cyclonedds.pub import DataWriter
         from cyclonedds.sub import DataReader
 
-        from lerobot_grasp.deploy.sources import dds_topic, participant, ros_qos
+        from lerobot_grasp.deploy.sources import dds_topic, describe_dds, participant, ros_qos
 
         from lerobot_grasp.envs.configs import GraspCubeEnv
 
@@ -101,7 +103,8 @@ class SimBridge:
         self.period = 1.0 / rate_hz
         self.command_wait = command_wait * self.period
         self.max_steps = task_cfg.max_episode_steps
-        self.dp = dp or participant(cfg.domain_id, loopback)
+        self.dp = dp or participant(cfg.domain_id, loopback, interface)
+        log.info("bridge: %s", describe_dds(self.dp, loopback, interface))
         self.writers = {}
         for tc in (cfg.joint_states, cfg.object_pose, TopicConfig(EPISODE_TOPIC, "std_msgs/msg/String")):
             self.writers[tc.topic] = DataWriter(self.dp, dds_topic(self.dp, tc.topic, tc.type), qos=ros_qos(tc.qos, tc.type))
@@ -132,6 +135,8 @@ class SimBridge:
         ctl = self.env.controller
         n, arm, grip = 0, None, None
         for msg in self.arm_reader.take(N=64):
+            if not is_valid_sample(msg):  # the runner left: a state change, not a command
+                continue
             try:
                 q = parse_positions(msg, self.cfg.robot.joint_names) * self.cfg.angle_scale
             except ValueError as exc:
@@ -142,6 +147,8 @@ class SimBridge:
                 arm = q
                 n += 1
         for msg in self.grip_reader.take(N=64):
+            if not is_valid_sample(msg):
+                continue
             try:
                 f = parse_positions(msg, self.cfg.robot.finger_joint_names) * self.cfg.length_scale
             except ValueError:

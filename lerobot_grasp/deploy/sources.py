@@ -144,15 +144,126 @@ def ros_qos(profile: str, ros_type: str | None = None):
     return Qos(*policies)
 
 
-def participant(domain_id: int | None = None, loopback: bool = False):
-    """A DDS participant on ``domain_id`` (default ``$ROS_DOMAIN_ID`` or 0)."""
+def interface_uri(interface: str) -> str:
+    """A Cyclone DDS configuration on one network interface (a name such as ``eth0`` or an address)."""
+    attr = "address" if interface.replace(".", "").isdigit() or ":" in interface else "name"
+    return (f"<CycloneDDS><Domain><General><Interfaces><NetworkInterface {attr}=\"{interface}\"/></Interfaces>"
+            "</General></Domain></CycloneDDS>")
+
+
+def _udp_sockets() -> dict[int, tuple[str, int]]:
+    """fd -> (address, port) of this process's IPv4/IPv6 UDP sockets."""
+    import socket
+
+    out = {}
+    for name in os.listdir("/proc/self/fd"):
+        fd = int(name)
+        try:
+            if not os.readlink(f"/proc/self/fd/{name}").startswith("socket:"):
+                continue
+            s = socket.socket(fileno=os.dup(fd))
+        except OSError:
+            continue
+        try:
+            if s.type == socket.SOCK_DGRAM and s.family in (socket.AF_INET, socket.AF_INET6):
+                out[fd] = s.getsockname()[:2]
+        except OSError:
+            pass
+        finally:
+            s.close()  # closes the duplicate only
+    return out
+
+
+def _loopback_only_filter():
+    """A classic BPF socket filter keeping only datagrams addressed to 127.0.0.0/8."""
+    import ctypes
+
+    class SockFilter(ctypes.Structure):
+        _fields_ = [("code", ctypes.c_uint16), ("jt", ctypes.c_uint8), ("jf", ctypes.c_uint8), ("k", ctypes.c_uint32)]
+
+    class SockFprog(ctypes.Structure):
+        _fields_ = [("len", ctypes.c_uint16), ("filter", ctypes.POINTER(SockFilter))]
+
+    skf_net_off = (1 << 32) - 0x100000  # SKF_NET_OFF: offsets from the IP header
+    prog = (SockFilter * 5)(
+        SockFilter(0x20, 0, 0, skf_net_off + 16),  # ld [ip dst]
+        SockFilter(0x54, 0, 0, 0xFF000000),  # and #0xff000000
+        SockFilter(0x15, 1, 0, 0x7F000000),  # jeq #127.0.0.0 -> accept
+        SockFilter(0x06, 0, 0, 0),  # ret #0 (drop)
+        SockFilter(0x06, 0, 0, 0xFFFFFFFF),  # ret #-1 (accept)
+    )
+    return prog, SockFprog(len(prog), prog)
+
+
+def restrict_to_loopback(fds) -> None:
+    """Cyclone DDS binds its receive sockets to 0.0.0.0 whatever the interface setting: pin each
+    to ``lo`` (SO_BINDTODEVICE, where allowed) and drop every datagram not addressed to 127/8."""
+    import ctypes
+    import socket
+
+    prog, fprog = _loopback_only_filter()
+    for fd in fds:
+        s = socket.socket(fileno=os.dup(fd))
+        try:
+            if s.family != socket.AF_INET:  # IPv6 sockets: nothing reaches them on a v4 loopback config
+                continue
+            s.setsockopt(socket.SOL_SOCKET, 26, bytes(ctypes.string_at(ctypes.addressof(fprog), ctypes.sizeof(fprog))))  # SO_ATTACH_FILTER
+            try:
+                s.setsockopt(socket.SOL_SOCKET, socket.SO_BINDTODEVICE, b"lo")
+            except OSError:  # unprivileged on an old kernel: the address filter alone holds
+                pass
+        finally:
+            s.close()
+    del prog
+
+
+def participant(domain_id: int | None = None, loopback: bool = False, interface: str | None = None):
+    """A DDS participant on ``domain_id`` (default ``$ROS_DOMAIN_ID`` or 0).
+
+    ``loopback``: 127.0.0.1 only -- Cyclone's receive sockets (bound to 0.0.0.0) are restricted to
+    traffic addressed to 127/8 on ``lo``.  ``interface``: that one network interface (name or address).
+    Otherwise ``$CYCLONEDDS_URI`` (or Cyclone's default: the "best" interface) applies."""
     from cyclonedds.domain import DomainParticipant
 
-    if loopback and "CYCLONEDDS_URI" not in os.environ:
-        os.environ["CYCLONEDDS_URI"] = LOOPBACK_URI
+    if loopback and interface:
+        raise ValueError("--loopback=true and --dds_interface are exclusive: loopback means 127.0.0.1 only")
+    if interface and not (interface.replace(".", "").isdigit() or ":" in interface):
+        import socket
+
+        names = [n for _i, n in socket.if_nameindex()]
+        if interface not in names:
+            raise ValueError(f"--dds_interface={interface}: no such network interface here (have: {', '.join(names)})")
+    uri = LOOPBACK_URI if loopback else interface_uri(interface) if interface else None
+    if uri is not None:
+        if os.environ.get("CYCLONEDDS_URI", uri) != uri:
+            log.warning("CYCLONEDDS_URI is overridden by %s", "--loopback=true" if loopback else f"--dds_interface={interface}")
+        os.environ["CYCLONEDDS_URI"] = uri
     if domain_id is None:
         domain_id = int(os.environ.get("ROS_DOMAIN_ID", "0"))
-    return DomainParticipant(domain_id)
+    before = set(_udp_sockets()) if loopback else set()
+    try:
+        dp = DomainParticipant(domain_id)
+    except Exception as exc:  # noqa: BLE001 - cyclonedds.core.DDSException: bad config or address
+        where = f"--dds_interface={interface}" if interface else "CYCLONEDDS_URI" if uri is None else "the loopback config"
+        raise ValueError(f"cannot start DDS on domain {domain_id} with {where} ({exc}): check the interface "
+                         "name/address (`ip addr`) and ROS_DOMAIN_ID (0-232)") from None
+    if loopback:
+        restrict_to_loopback(fd for fd, (addr, _port) in _udp_sockets().items()
+                             if fd not in before and not addr.startswith("127."))
+    return dp
+
+
+def is_valid_sample(msg) -> bool:
+    """False for Cyclone's data-less samples (``InvalidSample``: a writer left or disposed)."""
+    info = getattr(msg, "sample_info", None)
+    return info is None or bool(info.valid_data)
+
+
+def describe_dds(dp, loopback: bool = False, interface: str | None = None) -> str:
+    """Where a participant accepts traffic, for the startup log."""
+    where = ("loopback only (127.0.0.1 on lo)" if loopback else f"interface {interface}" if interface
+             else "CYCLONEDDS_URI" if os.environ.get("CYCLONEDDS_URI") else "Cyclone's default interface")
+    return f"DDS domain {dp.get_domain_id()} (ROS_DOMAIN_ID), {where}"
 
 
 _TOPICS: dict[tuple[int, str], object] = {}
@@ -170,11 +281,12 @@ def dds_topic(dp, ros_topic: str, ros_type: str):
 class DdsSource:
     """Subscribes to the adapter's topics over DDS."""
 
-    def __init__(self, cfg: AdapterConfig, dp=None, loopback: bool = False, extra: dict[str, TopicConfig] | None = None) -> None:
+    def __init__(self, cfg: AdapterConfig, dp=None, loopback: bool = False, extra: dict[str, TopicConfig] | None = None,
+                 interface: str | None = None) -> None:
         from cyclonedds.core import InstanceState, ReadCondition, SampleState, ViewState, WaitSet
         from cyclonedds.sub import DataReader
 
-        self.dp = dp or participant(cfg.domain_id, loopback)
+        self.dp = dp or participant(cfg.domain_id, loopback, interface)
         self.readers: dict[str, tuple[TopicConfig, object]] = {}
         self.waitset = WaitSet(self.dp)
         self._conds = []
@@ -197,8 +309,7 @@ class DdsSource:
             for msg in r.take(N=64):
                 # A publisher leaving (or disposing) arrives as a data-less sample (cyclonedds
                 # ``InvalidSample``, ``valid_data`` false): a state change, never a message.
-                info = getattr(msg, "sample_info", None)
-                if info is not None and not info.valid_data:
+                if not is_valid_sample(msg):
                     if topic not in self.left and r.get_subscription_matched_status().current_count == 0:
                         self.left.add(topic)
                         log.warning("%s: the publisher left (no writer on domain %d): holding until it returns",

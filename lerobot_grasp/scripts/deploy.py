@@ -44,7 +44,10 @@ class DeployConfig:
     #: Rehearsals: the sim bridge's episode topic (reset controller state at each episode start).
     episode_topic: str | None = None
     max_episodes: int | None = None
-    loopback: bool = False  # DDS on 127.0.0.1 only
+    loopback: bool = False  # DDS on 127.0.0.1 only (nothing reachable from another interface)
+    #: DDS on this one network interface (name such as eth0, or its address); the domain is
+    #: $ROS_DOMAIN_ID (or domain_id in the adapter YAML). Unset: $CYCLONEDDS_URI or Cyclone's default.
+    dds_interface: str | None = None
     strict: bool = False  # refuse damaged recordings instead of salvaging
     stats_out: str | None = None  # JSON summary (latency, holds, errors)
     topic_wait_s: float = 10.0
@@ -55,12 +58,14 @@ def deploy(cfg: DeployConfig) -> dict:
     from lerobot_grasp.deploy.commands import DdsSink, McapSink, RclpySink
     from lerobot_grasp.deploy.runner import DeployRunner, load_deploy_policy, run_live, run_recording
     from lerobot_grasp.deploy.sources import (
-        DdsSource, RclpySource, RecordingSource, check_recording_topics, parse_source, wait_for_topics,
+        DdsSource, RclpySource, RecordingSource, check_recording_topics, describe_dds, parse_source, wait_for_topics,
     )
 
     if not cfg.policy.path:
         raise ValueError("give --policy.path=DIR (a lerobot-grasp-export output or a LeRobot grasp_ppo directory)")
     kind, arg = parse_source(cfg.source)
+    if cfg.loopback and cfg.dds_interface:
+        raise ValueError("--loopback=true and --dds_interface are exclusive: loopback means 127.0.0.1 only")
     adapter_cfg = AdapterConfig.from_yaml(cfg.adapter.config)
     policy = load_deploy_policy(cfg.policy.path, cfg.policy.backend)
     runner = DeployRunner(policy, adapter_cfg, rate_hz=cfg.rate_hz, mode=cfg.mode)
@@ -82,7 +87,8 @@ def deploy(cfg: DeployConfig) -> dict:
     else:
         extra = {"episode": TopicConfig(cfg.episode_topic, "std_msgs/msg/String")} if cfg.episode_topic else None
         if kind == "dds":
-            source = DdsSource(adapter_cfg, loopback=cfg.loopback, extra=extra)
+            source = DdsSource(adapter_cfg, loopback=cfg.loopback, extra=extra, interface=cfg.dds_interface)
+            logging.info("states and commands on %s", describe_dds(source.dp, cfg.loopback, cfg.dds_interface))
             wait_for_topics(source, cfg.topic_wait_s)
             sink = McapSink(cfg.dry_run_out) if cfg.dry_run_out else DdsSink(adapter_cfg, source.dp)
         else:
