@@ -19,6 +19,7 @@ class PandaRos2Config(RobotConfig):
     #: dds (Cyclone DDS, no ROS install) | rclpy (a sourced ROS 2 install).
     source: str = "dds"
     loopback: bool = False
+    dds_interface: str | None = None  # DDS on this one network interface (name or address; docs/DEPLOY.md)
     #: Control rate at which lerobot-record calls send_action (sets the per-call velocity limit).
     fps: float = 25.0
     #: How long get_observation waits for fresh, synchronised data before failing.

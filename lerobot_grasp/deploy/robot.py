@@ -83,7 +83,7 @@ class PandaRos2(Robot):
             raise RuntimeError(f"{self} is already connected")
         cfg = self.adapter_cfg
         if self.config.source == "dds":
-            self._source = DdsSource(cfg, loopback=self.config.loopback)
+            self._source = DdsSource(cfg, loopback=self.config.loopback, interface=self.config.dds_interface)
             wait_for_topics(self._source, self.config.connect_timeout_s)
             self._sink = DdsSink(cfg, self._source.dp)
         elif self.config.source == "rclpy":
