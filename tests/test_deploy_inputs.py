@@ -3,7 +3,8 @@
 * a TF tree of several edges (``/tf`` and ``/tf_static``, written by the ``mcap_ros2`` writer, not
   ours): the cube pose in the robot base frame is the composed transform;
 * a separate gripper-state topic (``gripper_states``);
-* the ``interpolate`` command mode: commands between the policy's targets at the control rate.
+* the ``interpolate`` command mode: commands between the policy's targets at the control rate;
+* the ``panda_ros2`` LeRobot robot against the sim bridge over loopback DDS.
 
 Covered elsewhere (not repeated here): degrees / millimetres (``test_deploy_adapter.py::
 test_units_tf_and_static_transform``), ONNX / TorchScript vs PyTorch actions
@@ -15,14 +16,13 @@ test_units_tf_and_static_transform``), ONNX / TorchScript vs PyTorch actions
 import math
 
 import numpy as np
-import pytest
 
 from deploy_helpers import DT, T0, make_env
 from lerobot_grasp.deploy.adapter import ObservationAdapter
 from lerobot_grasp.deploy.bridge import sim_state_messages
 from lerobot_grasp.deploy.commands import parse_positions
 from lerobot_grasp.deploy.config import AdapterConfig
-from lerobot_grasp.deploy.ros2_types import JointState
+from lerobot_grasp.deploy.ros2_types import Header, JointState, ns_to_stamp
 from lerobot_grasp.deploy.runner import DeployRunner, LoadedPolicy
 from lerobot_grasp.deploy.sources import RecordingSource
 
@@ -179,8 +179,6 @@ def test_fingers_from_a_separate_gripper_topic():
     arm = JointState(header=js.header, name=list(js.name[:7]), position=list(js.position[:7]), velocity=list(js.velocity[:7]))
     for j in range(1, 8):
         t = t_last + j * DT
-        from lerobot_grasp.deploy.ros2_types import Header, ns_to_stamp
-
         pose = msgs[0][2]
         ad.push("/cube_pose", type(pose)(header=Header(stamp=ns_to_stamp(t), frame_id=pose.header.frame_id), pose=pose.pose), t)
         ad.push("/joint_states", JointState(header=Header(stamp=ns_to_stamp(t), frame_id=""), name=arm.name,
@@ -194,8 +192,7 @@ def test_fingers_from_a_separate_gripper_topic():
     ad.close()
 
 
-@pytest.mark.parametrize("rate_hz", [100.0])
-def test_interpolate_mode_steps_between_policy_targets(rate_hz):
+def test_interpolate_mode_steps_between_policy_targets():
     """At 100 Hz with a 25 Hz policy, ``interpolate`` sends prev + (j/4) (target - prev), j = 1..4,
     on the ticks of a policy period; ``hold`` sends the target on all of them (same inputs)."""
     def make(mode):
@@ -209,6 +206,7 @@ def test_interpolate_mode_steps_between_policy_targets(rate_hz):
                            "ee_delta_pos_yaw", 25.0, "sine")
         return DeployRunner(pol, AdapterConfig(), rate_hz=rate_hz, mode=mode)
 
+    rate_hz = 100.0
     cfg = AdapterConfig()
     env = make_env()
     env.reset(seed=[9])
@@ -238,3 +236,71 @@ def test_interpolate_mode_steps_between_policy_targets(rate_hz):
         prev, target = hold[p - 1], hold[p]
         for j in range(4):
             np.testing.assert_allclose(interp[p + j], prev + (j + 1) / 4 * (target - prev), atol=1e-9, rtol=0)
+
+
+def test_panda_ros2_robot_drives_the_sim_bridge_over_dds(monkeypatch):
+    """``--robot.type=panda_ros2`` as LeRobot's recorders use it (``make_robot_from_config``, connect,
+    get_observation / send_action at 25 Hz) against the sim bridge (another process) on loopback DDS:
+    the observation has the robot's feature names and the sim's state, and joint targets move the sim arm.
+
+    (``lerobot-record`` itself cannot run headless here: LeRobot 0.7.1's recorder needs a
+    ``--teleop.type`` whose actions are this robot's absolute joint targets, and none ships;
+    ``lerobot-rollout`` needs a policy with those outputs on the joined 39-value state, none ships either.)
+    """
+    import os
+    import random
+    import subprocess
+    import sys
+    import time
+    from pathlib import Path
+
+    from cyclonedds.sub import DataReader
+    from lerobot.robots.utils import make_robot_from_config
+
+    from lerobot_grasp.deploy.bridge import EPISODE_TOPIC
+    from lerobot_grasp.deploy.config_robot import PandaRos2Config
+    from lerobot_grasp.deploy.robot import ACTION_NAMES, OBS_NAMES
+    from lerobot_grasp.deploy.sources import LOOPBACK_URI, dds_topic, participant
+
+    root = Path(__file__).resolve().parents[1]
+    domain = random.Random(os.getpid()).randint(20, 59)
+    monkeypatch.setenv("ROS_DOMAIN_ID", str(domain))
+    monkeypatch.setenv("CYCLONEDDS_URI", os.environ.get("CYCLONEDDS_URI", LOOPBACK_URI))
+    cfg_path = root / "configs" / "deploy_panda_ros2.yaml"
+    bridge = subprocess.Popen(
+        [str(Path(sys.executable).parent / "lerobot-grasp-sim-bridge"), f"--adapter_config={cfg_path}", "--episodes=1",
+         "--seed=5", "--loopback=true", "--wait_runner_s=120"],
+        env=dict(os.environ), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=root)
+    robot = None
+    try:
+        # the bridge waits for a listener of its episode topic too (the runner's); the robot has none
+        dp = participant(domain, loopback=True)
+        episodes = DataReader(dp, dds_topic(dp, EPISODE_TOPIC, "std_msgs/msg/String"))
+        robot = make_robot_from_config(PandaRos2Config(adapter_config=str(cfg_path), loopback=True, connect_timeout_s=120,
+                                                       observation_timeout_s=5.0))
+        assert type(robot).__name__ == "PandaRos2"
+        robot.connect()
+        obs = robot.get_observation()
+        assert list(obs) == OBS_NAMES == list(robot.observation_features)
+        q0 = np.array([obs[f"joint{i}.pos"] for i in range(1, 8)])
+        assert np.all(np.abs(q0) < 3.0) and 0.0 <= obs["gripper.opening"] <= 0.08 + 1e-6
+        assert -0.05 < obs["cube.z"] < 0.15  # the cube on the table, in the robot base frame
+        goal = q0 + np.array([0.15, 0.0, 0.0, 0.0, 0.0, 0.0, -0.15])
+        period = 1.0 / 25
+        for _ in range(30):  # 1.2 s at 25 Hz: the rate lerobot-record calls send_action at
+            t = time.perf_counter()
+            obs = robot.get_observation()
+            sent = robot.send_action({**{n: float(v) for n, v in zip(ACTION_NAMES[:-1], goal)}, ACTION_NAMES[-1]: 0.04})
+            assert list(sent) == ACTION_NAMES
+            time.sleep(max(0.0, period - (time.perf_counter() - t)))
+        obs = robot.get_observation()
+        q1 = np.array([obs[f"joint{i}.pos"] for i in range(1, 8)])
+        # the sim arm followed the targets (within the velocity limits): most of the way, the right way
+        assert q1[0] - q0[0] > 0.1 and q0[6] - q1[6] > 0.1, (q0, q1)
+        assert np.abs(q1[1:6] - q0[1:6]).max() < 0.05, (q0, q1)
+        del episodes
+    finally:
+        if robot is not None:
+            robot.disconnect()
+        bridge.kill()
+        log, _ = bridge.communicate(timeout=30)
