@@ -2,11 +2,11 @@
 
 * a TF tree of several edges (``/tf`` and ``/tf_static``, written by the ``mcap_ros2`` writer, not
   ours): the cube pose in the robot base frame is the composed transform;
-* a separate gripper-state topic (``gripper_states``);
+* a separate gripper-state topic (``gripper_states``), also in deg/mm with a PoseStamped cube pose;
 * the ``interpolate`` command mode: commands between the policy's targets at the control rate;
 * the ``panda_ros2`` LeRobot robot against the sim bridge over loopback DDS.
 
-Covered elsewhere (not repeated here): degrees / millimetres (``test_deploy_adapter.py::
+Covered elsewhere (not repeated here): degrees / millimetres through a TF edge (``test_deploy_adapter.py::
 test_units_tf_and_static_transform``), ONNX / TorchScript vs PyTorch actions
 (``test_deploy_export.py::test_parity_on_env_rollout``), ONNX in a live runner
 (``test_deploy_dds_source.py``), the 1 kHz joint-state schedule and the timer tick
@@ -304,3 +304,34 @@ def test_panda_ros2_robot_drives_the_sim_bridge_over_dds(monkeypatch):
             robot.disconnect()
         bridge.kill()
         log, _ = bridge.communicate(timeout=30)
+
+
+def test_degrees_and_millimetres_on_pose_and_gripper_topics():
+    """units deg/mm with a PoseStamped cube pose and a separate gripper topic (the TF path is in
+    test_deploy_adapter.py): the same observation as the rad/m messages of the same state."""
+    steps = _sim_steps(5, seed=4)
+    grip_topic = {"topic": "/franka_gripper/joint_states", "type": "sensor_msgs/msg/JointState"}
+    si = ObservationAdapter(AdapterConfig.from_dict({"gripper_states": grip_topic}), "ee_delta_pos_yaw")
+    mm = ObservationAdapter(AdapterConfig.from_dict({"gripper_states": grip_topic, "units": {"angle": "deg", "length": "mm"}}),
+                            "ee_delta_pos_yaw")
+    d = 180 / math.pi
+    for t, _obs, msgs in steps:
+        pose, js = msgs[0][2], msgs[1][2]
+        p = pose.pose.position
+        pose_mm = type(pose)(header=pose.header, pose=type(pose.pose)(type(p)(p.x * 1e3, p.y * 1e3, p.z * 1e3), pose.pose.orientation))
+        for ad, a, lng, pz in ((si, 1.0, 1.0, pose), (mm, d, 1e3, pose_mm)):
+            ad.push("/cube_pose", pz, t)
+            ad.push("/franka_gripper/joint_states", JointState(header=js.header, name=list(js.name[7:]),
+                                                               position=[v * lng for v in js.position[7:]],
+                                                               velocity=[v * lng for v in js.velocity[7:]]), t)
+            ad.push("/joint_states", JointState(header=js.header, name=list(js.name[:7]),
+                                                position=[v * a for v in js.position[:7]],
+                                                velocity=[v * a for v in js.velocity[:7]]), t)
+        o_si, o_mm = si.observation(), mm.observation()
+        assert o_si is not None and o_mm is not None
+        np.testing.assert_allclose(o_mm.state, o_si.state, atol=1e-9, rtol=0)
+        np.testing.assert_allclose(o_mm.env_state, o_si.env_state, atol=1e-9, rtol=0)
+        np.testing.assert_allclose(o_mm.dq, o_si.dq, atol=1e-9, rtol=0)
+        assert np.abs(o_si.fingers).min() > 1e-3  # fingers open: a missing mm scale would show
+    si.close()
+    mm.close()
