@@ -9,3 +9,4 @@ import lerobot_grasp.policies.grasp_ppo.configuration_grasp_ppo  # noqa: F401,E4
 import lerobot_grasp.policies.stack_expert.configuration_stack_expert  # noqa: F401,E402
 import lerobot_grasp.deploy.config_robot  # noqa: F401,E402  (--robot.type=panda_ros2)
 import lerobot_grasp.teleop  # noqa: F401,E402  (--teleop.type=grasp_keyboard_ee / grasp_gamepad)
+import lerobot_grasp.deploy.config_leader  # noqa: F401,E402  (--teleop.type=panda_ros2_leader)

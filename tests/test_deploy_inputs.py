@@ -243,9 +243,8 @@ def test_panda_ros2_robot_drives_the_sim_bridge_over_dds(monkeypatch):
     get_observation / send_action at 25 Hz) against the sim bridge (another process) on loopback DDS:
     the observation has the robot's feature names and the sim's state, and joint targets move the sim arm.
 
-    (``lerobot-record`` itself cannot run headless here: LeRobot 0.7.1's recorder needs a
-    ``--teleop.type`` whose actions are this robot's absolute joint targets, and none ships;
-    ``lerobot-rollout`` needs a policy with those outputs on the joined 39-value state, none ships either.)
+    The robot opens no episode-topic reader: the bridge serves it anyway (it used to wait for one).
+    ``lerobot-record`` with this robot and a leader arm: tests/test_deploy_record.py.
     """
     import os
     import random
@@ -254,13 +253,11 @@ def test_panda_ros2_robot_drives_the_sim_bridge_over_dds(monkeypatch):
     import time
     from pathlib import Path
 
-    from cyclonedds.sub import DataReader
     from lerobot.robots.utils import make_robot_from_config
 
-    from lerobot_grasp.deploy.bridge import EPISODE_TOPIC
     from lerobot_grasp.deploy.config_robot import PandaRos2Config
     from lerobot_grasp.deploy.robot import ACTION_NAMES, OBS_NAMES
-    from lerobot_grasp.deploy.sources import LOOPBACK_URI, dds_topic, participant
+    from lerobot_grasp.deploy.sources import LOOPBACK_URI
 
     root = Path(__file__).resolve().parents[1]
     domain = random.Random(os.getpid()).randint(20, 59)
@@ -273,11 +270,8 @@ def test_panda_ros2_robot_drives_the_sim_bridge_over_dds(monkeypatch):
         env=dict(os.environ), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=root)
     robot = None
     try:
-        # the bridge waits for a listener of its episode topic too (the runner's); the robot has none
-        dp = participant(domain, loopback=True)
-        episodes = DataReader(dp, dds_topic(dp, EPISODE_TOPIC, "std_msgs/msg/String"))
         robot = make_robot_from_config(PandaRos2Config(adapter_config=str(cfg_path), loopback=True, connect_timeout_s=120,
-                                                       observation_timeout_s=5.0))
+                                                       observation_timeout_s=1.0))
         assert type(robot).__name__ == "PandaRos2"
         robot.connect()
         obs = robot.get_observation()
@@ -298,7 +292,6 @@ def test_panda_ros2_robot_drives_the_sim_bridge_over_dds(monkeypatch):
         # the sim arm followed the targets (within the velocity limits): most of the way, the right way
         assert q1[0] - q0[0] > 0.1 and q0[6] - q1[6] > 0.1, (q0, q1)
         assert np.abs(q1[1:6] - q0[1:6]).max() < 0.05, (q0, q1)
-        del episodes
     finally:
         if robot is not None:
             robot.disconnect()

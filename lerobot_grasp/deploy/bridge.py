@@ -77,7 +77,7 @@ class EpisodeResult:
 class SimBridge:
     def __init__(self, cfg: AdapterConfig, action_mode: str = "ee_delta_pos_yaw", curriculum_level: int = 3,
                  rate_hz: float = 50.0, command_wait: float = 0.5, loopback: bool = True, dp=None,
-                 interface: str | None = None) -> None:
+                 interface: str | None = None, episode_length_s: float | None = None) -> None:
         from cyclonedds.core import InstanceState, ReadCondition, SampleState, ViewState, WaitSet
         from cyclonedds.pub import DataWriter
         from cyclonedds.sub import DataReader
@@ -90,6 +90,8 @@ class SimBridge:
         # A robot that publishes faster than the training physics step (a 1 kHz driver): the
         # bridge simulates at its own period instead (finer, the same contacts; docs/DEPLOY.md).
         fine = {"physics_dt": 1.0 / rate_hz} if rate_hz * PHYSICS_DT > 1.0 + 1e-9 else {}
+        if episode_length_s is not None:  # longer episodes for a human teleoperating the sim arm
+            fine["episode_length_s"] = float(episode_length_s)
         env_cfg = GraspCubeEnv(action_mode=action_mode, curriculum_level=curriculum_level, obs_type="state")
         self.env = env_cfg.make_batched(1, num_threads=1, **fine)
         task_cfg = self.env.cfg
@@ -115,11 +117,21 @@ class SimBridge:
         self.waitset.attach(ReadCondition(self.arm_reader, SampleState.Any | ViewState.Any | InstanceState.Any))
         self.bad_commands = 0
 
-    def wait_for_runner(self, timeout_s: float = 30.0) -> bool:
+    def wait_for_runner(self, timeout_s: float = 30.0, episode_grace_s: float = 2.0) -> bool:
+        """Wait for a runner: a command publisher and subscribers of the state topics.
+
+        A listener of the episode topic (``lerobot-grasp-deploy --episode_topic``) is waited for
+        ``episode_grace_s`` more (discovery of one participant's readers is not simultaneous); a
+        client without one (the ``panda_ros2`` LeRobot robot) is served after that grace."""
         deadline = time.monotonic() + timeout_s
+        states = [w for t, w in self.writers.items() if t != EPISODE_TOPIC]
         while time.monotonic() < deadline:
-            if (self.arm_reader.get_subscription_matched_status().current_count > 0
-                    and all(w.get_matched_subscriptions() for t, w in self.writers.items())):
+            if self.arm_reader.get_subscription_matched_status().current_count > 0 and all(w.get_matched_subscriptions() for w in states):
+                grace = time.monotonic() + episode_grace_s
+                while time.monotonic() < grace and not self.writers[EPISODE_TOPIC].get_matched_subscriptions():
+                    time.sleep(0.05)
+                if not self.writers[EPISODE_TOPIC].get_matched_subscriptions():
+                    log.info("bridge: nobody listens to %s: episodes start unannounced", EPISODE_TOPIC)
                 return True
             time.sleep(0.05)
         return False

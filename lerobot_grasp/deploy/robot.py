@@ -1,11 +1,11 @@
 """A LeRobot ``Robot`` for the ROS 2-connected Panda, so ``lerobot-record`` works on real hardware.
 
     lerobot-record --robot.type=panda_ros2 --robot.adapter_config=configs/deploy_panda_ros2.yaml \\
-        --teleop.type=TELEOP --dataset.repo_id=local/panda_demos \\
-        --dataset.single_task="Grasp the red cube and lift it." ...
+        --teleop.type=panda_ros2_leader --teleop.topic=/leader/joint_states \\
+        --dataset.repo_id=local/panda_demos --dataset.single_task="Grasp the red cube and lift it." ...
 
-(LeRobot 0.7's ``lerobot-record`` records teleoperation: ``TELEOP`` is a teleoperator whose
-actions are this robot's.)
+(LeRobot 0.7's ``lerobot-record`` records teleoperation; ``panda_ros2_leader``
+(:mod:`lerobot_grasp.deploy.leader`) reads a leader arm's joint positions from ROS 2.)
 
 Observations: the 29 ``agent_pos`` values of the sim (``robot_layout("joint_pos")``: q, dq, gripper
 opening, fingertips, previous action; named ``joint1.pos`` ...), then the 10 ``environment_state``
@@ -40,6 +40,9 @@ OBS_NAMES = robot_layout("joint_pos").names + TASK.env_layout.names
 class PandaRos2(Robot):
     config_class = PandaRos2Config
     name = "panda_ros2"
+    #: lerobot-record stores what send_action returns: the commands after the safety layer, in the
+    #: action names and units (absolute joint targets), not the teleoperator's raw targets.
+    record_sent_action = True
 
     def __init__(self, config: PandaRos2Config) -> None:
         super().__init__(config)
@@ -93,12 +96,14 @@ class PandaRos2(Robot):
             raise ValueError(f"robot.source must be 'dds' or 'rclpy', got {self.config.source!r}")
         self._adapter = ObservationAdapter(cfg, "joint_pos", control_dt=1.0 / self.config.fps, image_size=self.config.image_size)
         self._safety = SafetyFilter(cfg.safety, 1.0 / self.config.fps)
-        obs = self._wait_observation()
+        # The first observation may take as long as the topics (a driver still starting up).
+        obs = self._wait_observation(max(self.config.connect_timeout_s, self.config.observation_timeout_s))
         self._adapter.kin.reset_controller(obs.q, obs.fingers)
         self._safety.start(obs.q, float(np.mean(obs.fingers)))
 
-    def _wait_observation(self):
-        deadline = time.monotonic() + self.config.observation_timeout_s
+    def _wait_observation(self, timeout_s: float | None = None):
+        timeout_s = self.config.observation_timeout_s if timeout_s is None else timeout_s
+        deadline = time.monotonic() + timeout_s
         while True:
             for topic, msg, recv in self._source.poll(0.01):
                 self._adapter.push(topic, msg, recv)
@@ -107,7 +112,7 @@ class PandaRos2(Robot):
                 return obs
             if time.monotonic() > deadline:
                 raise TimeoutError(
-                    f"{self}: no synchronised observation within {self.config.observation_timeout_s} s; stale topics: "
+                    f"{self}: no synchronised observation within {timeout_s} s; stale topics: "
                     f"{self._adapter.stale_topics(time.time_ns())}"
                 )
 
@@ -138,6 +143,13 @@ class PandaRos2(Robot):
         # The previous action of the next observation, in the env's joint_pos normalisation.
         self._adapter.kin.controller.last_action[0] = np.concatenate([normalize_joint_pos(arm_cmd), [gripper_to_action(grip_cmd)]])
         return {**{n: float(v) for n, v in zip(ARM_ACTIONS, arm_cmd)}, GRIPPER_ACTION: float(grip_cmd)}
+
+    def hold(self) -> None:
+        """Command the arm to stay where it is measured (lerobot-rollout's pauses and resets)."""
+        if not self.is_connected:
+            raise ConnectionError(f"{self} is not connected")
+        obs = self._last_obs if self._last_obs is not None else self._wait_observation()
+        self.send_action({**{n: float(v) for n, v in zip(ARM_ACTIONS, obs.q)}, GRIPPER_ACTION: float(self._safety.last_gripper)})
 
     def disconnect(self) -> None:
         if not self.is_connected:

@@ -23,6 +23,7 @@ class BridgeConfig:
     episodes: int = 10
     seed: int = 1000
     rate_hz: float = 50.0
+    episode_length_s: float | None = None  # default: the task's (5 s); longer for teleoperation (lerobot-record)
     loopback: bool = False  # DDS on 127.0.0.1 only
     dds_interface: str | None = None  # DDS on this one network interface (name or address)
     wait_runner_s: float = 60.0
@@ -37,7 +38,8 @@ def bridge_cli() -> None:
     from lerobot_grasp.deploy.bridge import SimBridge
 
     bridge = SimBridge(AdapterConfig.from_yaml(cfg.adapter_config), cfg.action_mode, cfg.curriculum_level,
-                       cfg.rate_hz, loopback=cfg.loopback, interface=cfg.dds_interface)
+                       cfg.rate_hz, loopback=cfg.loopback, interface=cfg.dds_interface,
+                       episode_length_s=cfg.episode_length_s)
     if not bridge.wait_for_runner(cfg.wait_runner_s):
         raise SystemExit(f"no runner subscribed to the bridge's topics within {cfg.wait_runner_s} s")
     results = []
