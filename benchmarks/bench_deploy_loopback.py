@@ -150,7 +150,9 @@ def rehearsal(export_dir: Path, seed: int, episodes: int, level: int, backend: s
         t_kill = restart.pop("t_kill")
         restart["new_bridge_first_episode_after_kill_s"] = next(t for s_, t in log.starts if t > t_kill) - t_kill
         restart["runner_exit_code"] = runner.returncode
-        restart["runner_log_lines"] = [ln for ln in r_log.splitlines() if "publisher" in ln or "stale" in ln.lower()][:6]
+        lines = r_log.splitlines()
+        restart["runner_publisher_log"] = [ln for ln in lines if "publisher" in ln][:6]
+        restart["runner_stale_status_lines"] = sum(1 for ln in lines if "stale /joint_states" in ln)
     return {"bridge": bridge, "runner": runner_stats, "outcomes": log.ends, "restart": restart}
 
 
