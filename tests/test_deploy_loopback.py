@@ -8,6 +8,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 os.environ.setdefault("CYCLONEDDS_URI", __import__("lerobot_grasp.deploy.sources", fromlist=["x"]).LOOPBACK_URI)
@@ -101,3 +102,31 @@ def test_bridge_rates_beyond_the_training_physics_step(dp):
     assert (b1k.env.sim.model.opt.timestep, b1k.env.sim.frame_skip, b1k.ticks_per_step) == (0.001, 1, 40)
     with pytest.raises(ValueError, match="rate_hz=60"):
         SimBridge(AdapterConfig(), rate_hz=60.0, dp=dp)
+
+
+@pytest.mark.parametrize("rate_hz", [100.0, 1000.0])
+def test_a_robot_faster_than_its_commands_keeps_moving_between_them(dp, rate_hz):
+    """A 50 Hz command stream into a 100 Hz / 1 kHz sim robot: the arm travels as far per second as
+    with a 50 Hz robot (the setpoint tracks the newest command on every tick, as a real joint
+    interface does), not only on the ticks a command arrives (which made it half / 1/20 as fast)."""
+    from lerobot_grasp.deploy.bridge import SimBridge
+
+    def travel(bridge_rate):
+        b = SimBridge(AdapterConfig(), rate_hz=bridge_rate, dp=dp)
+        try:
+            b.env.reset(seed=[3])
+            q0 = b.env.sim.qpos[0, b.env.controller.arm_qadr].copy()
+            target = q0 + np.array([0.5, 0, 0, 0, 0, 0, 0])
+            ticks_per_cmd = int(round(bridge_rate / 50.0))
+            for k in range(int(round(0.4 * bridge_rate))):  # 0.4 s
+                if k % ticks_per_cmd == 0:  # a command every 20 ms (what _apply_commands stores)
+                    b._arm_cmd, b._grip_cmd = target, 0.04
+                b._follow()
+                b.env.sim.step()
+            return b.env.sim.qpos[0, b.env.controller.arm_qadr][0] - q0[0]
+        finally:
+            b.close()
+
+    ref, fast = travel(50.0), travel(rate_hz)
+    assert ref > 0.2
+    assert abs(fast - ref) < 0.1 * ref, (ref, fast)

@@ -176,6 +176,58 @@ def test_backwards_clock_jump_keeps_the_revealing_message(base_msgs, caplog):
     assert runner.adapter.latest_trigger().stamp_ns == jump - 5_000 * MS
 
 
+def _robot_clock_msgs(base_msgs, js_t, behind_ns, delay=lambda t: 2 * MS):
+    """Messages stamped on a robot clock ``behind_ns`` behind the receive clock, delivered after ``delay``."""
+    msgs = []
+    for t in js_t:
+        recv = t + behind_ns + delay(t)
+        msgs += [(CUBE, at(base_msgs[CUBE][1], t), recv - 1), (JS, at(base_msgs[JS][1], t), recv)]
+    return sorted(msgs, key=lambda m: m[2])
+
+
+@pytest.mark.parametrize("behind_s", [0.3, 5.0, -7.0])
+def test_a_robot_clock_offset_does_not_stop_the_runner(base_msgs, behind_s):
+    """Two PCs without PTP: the robot's stamps sit a constant offset from the runner's clock.  The
+    watchdog measures age on the receive clock, so the runner acts on every policy step."""
+    js_t = [T0 + k * 10 * MS for k in range(200)]  # 100 Hz, 2 s
+    rec = Recorder()
+    held = rec.feed(_robot_clock_msgs(base_msgs, js_t, round(behind_s * 1e9)))
+    assert held == 0 and not rec.runner.stats.errors
+    assert rec.runner.stats.policy_steps >= 49
+
+
+def test_late_delivery_is_stale_under_a_clock_offset(base_msgs):
+    """Robot clock 5 s behind; joint states stamped 1.0-1.3 s arrive together 300 ms late (a network
+    stall): those are not acted on, the runner holds, then resumes on timely states."""
+    js_t = [T0 + k * 10 * MS for k in range(200)]
+    stall = (T0 + 1_000 * MS, T0 + 1_300 * MS)
+
+    def delay(t):
+        return (stall[1] - t + 2 * MS) if stall[0] <= t < stall[1] else 2 * MS
+
+    rec = Recorder()
+    held = rec.feed(_robot_clock_msgs(base_msgs, js_t, 5_000 * MS, delay))
+    late = [s for s in rec.policy_stamps if stall[0] < s < stall[1] - 100 * MS]  # older than the 0.1 s watchdog on arrival
+    assert held > 0 and not late, late
+    assert max(rec.policy_stamps) >= T0 + 1_900 * MS  # acting again after the stall
+
+
+def test_robot_only_clock_jump_back_resumes_at_once(base_msgs, caplog):
+    """The robot PC's clock steps back 3 s (NTP) while the runner's does not: one clock-jump report,
+    a new episode, and the very next joint state is acted on (its age is measured afresh)."""
+    first = [T0 + k * 10 * MS for k in range(100)]
+    second = [T0 - 2_000 * MS + k * 10 * MS for k in range(100)]  # stamps 3 s behind where they were
+    # the receive clock runs on: the second block arrives after the first
+    msgs = _robot_clock_msgs(base_msgs, first, 0) + [
+        (topic, m, recv + 3_000 * MS) for topic, m, recv in _robot_clock_msgs(base_msgs, second, 0)]
+    rec = Recorder()
+    with caplog.at_level(logging.ERROR):
+        held = rec.feed(msgs)
+    assert caplog.text.lower().count("clock jump") == 1
+    assert rec.resets == 2 and held == 0
+    assert second[0] in rec.policy_stamps and max(rec.policy_stamps) >= second[-5]
+
+
 class LiveSource:
     """A polling source of wall-clock-stamped messages built by ``make(t_ns)``."""
 

@@ -258,7 +258,8 @@ def test_env_takes_action_mode_and_cameras_from_a_policy_config(tmp_path, monkey
     }))
     monkeypatch.setattr(sys, "argv", ["lerobot-eval", f"--policy.path={pol}"])
     cfg = GraspCubeEnv()
-    assert (cfg.action_mode, cfg.obs_type, cfg.image_size) == ("joint_pos", "pixels_state", 64)
+    # cameras + the robot's 29-D state and no environment_state: a camera-only policy -> pixels
+    assert (cfg.action_mode, cfg.obs_type, cfg.image_size) == ("joint_pos", "pixels", 64)
     # a policy trained on joined states (recorded from the sim robot) gets one 39-D observation.state
     (pol / "config.json").write_text(json.dumps({
         "type": "act", "input_features": {"observation.state": {"type": "STATE", "shape": [39]}},

@@ -58,6 +58,23 @@ def test_act_config_trains_on_image_demos_and_evaluates_in_grasp_cube(tmp_path):
     assert cfg["input_features"]["observation.images.front"]["shape"] == [3, 96, 96]
 
 
+def test_camera_only_act_config_never_reads_the_cube_pose(tmp_path):
+    """configs/act_grasp_cube_pixels.yaml: cameras + proprioception; lerobot-eval by path alone builds
+    the env with obs_type=pixels (no observation.environment_state anywhere)."""
+    cfg = _train_tiny_image_policy(
+        "configs/act_grasp_cube_pixels.yaml", tmp_path / "act_pix", "--policy.dim_model=32", "--policy.dim_feedforward=64",
+        "--policy.n_heads=2", "--policy.n_encoder_layers=1", "--policy.chunk_size=10", "--policy.n_action_steps=10")
+    assert set(cfg["input_features"]) == IMAGE_FEATURES - {"observation.environment_state"}
+    train = json.loads((tmp_path / "act_pix" / "checkpoints" / "last" / "pretrained_model" / "train_config.json").read_text())
+    assert train["env"]["obs_type"] == "pixels"
+    from lerobot_grasp.envs.policy_contract import declared_by_policy
+
+    pretrained = tmp_path / "act_pix" / "checkpoints" / "last" / "pretrained_model"
+    (pretrained / "train_config.json").unlink()  # a policy trained elsewhere: read from its features alone
+    assert declared_by_policy("grasp_cube", pretrained)[0]["obs_type"] == "pixels"
+    _lerobot_eval_by_path_alone(pretrained, tmp_path / "eval_features_only")
+
+
 def test_diffusion_config_trains_on_image_demos_and_evaluates_in_grasp_cube(tmp_path):
     cfg = _train_tiny_image_policy(
         "configs/diffusion_grasp_cube.yaml", tmp_path / "dp", "--policy.down_dims=[16,32]", "--policy.horizon=8",

@@ -6,8 +6,8 @@ One recorded frame ``t`` holds the observation before step ``t`` and what step `
 feature                          from                     dtype / shape
 =============================== ======================= ==========================================
 ``observation.state``            ``obs["agent_pos"]``     float32 ``(robot_state_dim,)``
-``observation.environment_state`` ``obs["environment_state"]`` float32 ``(env_state_dim,)``
-``observation.images.<cam>``     ``obs["pixels"][cam]``   video ``(H, W, 3)`` (``obs_type=pixels_state``)
+``observation.environment_state`` ``obs["environment_state"]`` float32 ``(env_state_dim,)`` (not with ``obs_type=pixels``)
+``observation.images.<cam>``     ``obs["pixels"][cam]``   video ``(H, W, 3)`` (``obs_type=pixels_state`` / ``pixels``)
 ``action``                       the action sent           float32 ``(action_dim,)`` (clipped to [-1, 1])
 ``next.reward``                  step reward               float32 ``(1,)``
 ``next.done``                    terminated or truncated   bool ``(1,)``
@@ -57,7 +57,9 @@ def dataset_features(env, info_keys: list[str], use_videos: bool = True) -> dict
     """LeRobot features of a recording of ``env`` (a ``ManipulationVectorEnv``)."""
     space = env.single_observation_space
     vec = vector_features(env.cfg.action_mode, type(env._task).env_layout)
-    feats: dict[str, dict] = {OBS_STATE: vec[OBS_STATE], OBS_ENV_STATE: vec[OBS_ENV_STATE]}
+    feats: dict[str, dict] = {OBS_STATE: vec[OBS_STATE]}
+    if "environment_state" in space.spaces:  # not with obs_type=pixels: cameras + proprioception only
+        feats[OBS_ENV_STATE] = vec[OBS_ENV_STATE]
     if "pixels" in space.spaces:
         for cam, sub in space["pixels"].spaces.items():
             feats[f"{OBS_IMAGES}.{cam}"] = {

@@ -58,6 +58,9 @@ class RecordSettings:
     use_videos: bool = True
     resume: bool = False
     image_writer_threads: int = 4
+    #: End an episode this long [s] after its first success (None: play it to its time limit; a
+    #: demo then idles for the rest of it, which imitation learners copy).
+    stop_after_success_s: float | None = None
     #: Free-form provenance written to the sidecar and the dataset card (command, policy, ...).
     provenance: dict = field(default_factory=dict)
 
@@ -77,7 +80,6 @@ def _frame(obs: dict, i: int, action, reward, done, success, info_vec, qpos, tas
 
     f = {
         OBS_STATE: obs["agent_pos"][i].astype(np.float32),
-        OBS_ENV_STATE: obs["environment_state"][i].astype(np.float32),
         ACTION: action[i].astype(np.float32),
         REWARD: np.asarray([reward[i]], dtype=np.float32),
         DONE: np.asarray([done[i]], dtype=bool),
@@ -85,6 +87,8 @@ def _frame(obs: dict, i: int, action, reward, done, success, info_vec, qpos, tas
         QPOS: qpos[i].astype(np.float32),
         "task": task,
     }
+    if "environment_state" in obs:
+        f[OBS_ENV_STATE] = obs["environment_state"][i].astype(np.float32)
     if info_vec is not None:
         f[INFO] = info_vec[i]
     for cam, img in obs.get("pixels", {}).items():
@@ -251,9 +255,16 @@ class Recorder:
         self.runner.reset()
         buf = EpisodeBuffer(n)
         task = env.task_description
-        for _ in range(env._max_episode_steps):
+        hold = None
+        if self.s.stop_after_success_s is not None:
+            hold = max(0, int(round(self.s.stop_after_success_s * env.metadata["render_fps"])))
+        first_success = np.full(n, -1)
+        for step in range(env._max_episode_steps):
             qpos = env.sim.qpos.copy()
-            action = np.clip(np.asarray(self.runner.act(obs, task), dtype=np.float64).reshape(n, -1), -1.0, 1.0)
+            # A camera-only recording (obs_type=pixels) of a scripted expert or state teacher: the
+            # runner sees the privileged state, the dataset only what the env observes.
+            seen = {**obs, **env.privileged_observation()} if env.obs_type == "pixels" else obs
+            action = np.clip(np.asarray(self.runner.act(seen, task), dtype=np.float64).reshape(n, -1), -1.0, 1.0)
             next_obs, reward, term, trunc, info = env.step(action)
             if self.info_keys is None:
                 self.info_keys = info_names(info)
@@ -261,6 +272,9 @@ class Recorder:
                         if self.info_keys else None)
             done = term | trunc
             success = np.asarray(info.get("is_success", np.zeros(n, bool)), dtype=bool)
+            if hold is not None:
+                first_success[(first_success < 0) & success] = step
+                done = done | ((first_success >= 0) & (step - first_success >= hold))
             for i in np.flatnonzero(~buf.done):
                 buf.frames[i].append(_frame(obs, i, action, reward, done, success, info_vec, qpos, task))
             live = ~buf.done

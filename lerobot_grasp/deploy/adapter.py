@@ -110,6 +110,10 @@ class ObservationAdapter:
         """Topics with no usable message for the latest joint state (or for ``now_ns``)."""
         return self.sync.stale_topics(now_ns)
 
+    def age_ns(self, stamp_ns: int, now_ns: int) -> int:
+        """Age of a robot-stamped message on the receive clock (robot clock offsets cancel; :mod:`sync`)."""
+        return self.sync.age_ns(stamp_ns, now_ns)
+
     # ------------------------------------------------------------------ the observation
     def observation(self, trigger: Stamped | None = None, with_images: bool = True) -> Observation | None:
         """The observation at the newest joint state (or ``trigger``); None while a topic is stale.

@@ -116,6 +116,8 @@ class SimBridge:
         self.waitset = WaitSet(self.dp)
         self.waitset.attach(ReadCondition(self.arm_reader, SampleState.Any | ViewState.Any | InstanceState.Any))
         self.bad_commands = 0
+        self._arm_cmd: np.ndarray | None = None  # newest commands of this episode (joint targets, finger opening)
+        self._grip_cmd: float | None = None
 
     def wait_for_runner(self, timeout_s: float = 30.0, episode_grace_s: float = 2.0) -> bool:
         """Wait for a runner: a command publisher and subscribers of the state topics.
@@ -144,7 +146,7 @@ class SimBridge:
         self.writers[EPISODE_TOPIC].write(String(data=json.dumps(payload)))
 
     def _apply_commands(self) -> int:
-        ctl = self.env.controller
+        """Take the commands that arrived; the newest arm and gripper ones are what :meth:`_follow` tracks."""
         n, arm, grip = 0, None, None
         for msg in self.arm_reader.take(N=64):
             if not is_valid_sample(msg):  # the runner left: a state change, not a command
@@ -168,16 +170,26 @@ class SimBridge:
                 continue
             if np.all(np.isfinite(f)):
                 grip = float(np.mean(f))
-        if arm is not None or grip is not None:
-            # The simulated arm's joint position interface: the setpoint follows the newest command
-            # under the Panda's velocity/acceleration limits (as the real arm's would, or abort).
-            ctl.track(ctl.arm_target[:1] if arm is None else arm[None],
-                      ctl.gripper_command[:1] if grip is None else np.array([grip]), self.period)
+        if arm is not None:
+            self._arm_cmd = arm
+        if grip is not None:
+            self._grip_cmd = grip
         return n
+
+    def _follow(self) -> None:
+        """One tick of the simulated arm's joint position interface: the setpoint moves towards the
+        newest command under the Panda's velocity/acceleration limits (as the real arm's would, or
+        abort), on every tick -- a robot faster than its command stream keeps moving between commands."""
+        if self._arm_cmd is None and self._grip_cmd is None:
+            return  # no command yet this episode: hold the reset pose
+        ctl = self.env.controller
+        ctl.track(ctl.arm_target[:1] if self._arm_cmd is None else self._arm_cmd[None],
+                  ctl.gripper_command[:1] if self._grip_cmd is None else np.array([self._grip_cmd]), self.period)
 
     def run_episode(self, seed: int, settle_s: float = 0.3) -> EpisodeResult:
         env = self.env
         env.reset(seed=[int(seed)])
+        self._arm_cmd, self._grip_cmd = None, None
         self._announce(event="start", seed=int(seed))
         time.sleep(settle_s)
         for r in (self.arm_reader, self.grip_reader):  # drop commands of the previous episode
@@ -201,6 +213,7 @@ class SimBridge:
                 commands += 1
             else:
                 missed += 1
+            self._follow()
             env.sim.step()
             if (k + 1) % self.ticks_per_step == 0:
                 _r, info = env._task.evaluate()

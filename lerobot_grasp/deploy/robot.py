@@ -108,7 +108,7 @@ class PandaRos2(Robot):
             for topic, msg, recv in self._source.poll(0.01):
                 self._adapter.push(topic, msg, recv)
             obs = self._adapter.observation()
-            if obs is not None and (time.time_ns() - obs.stamp_ns) <= self.adapter_cfg.safety.watchdog_s * 1e9 * 10:
+            if obs is not None and self._adapter.age_ns(obs.stamp_ns, time.time_ns()) <= self.adapter_cfg.safety.watchdog_s * 1e9 * 10:
                 return obs
             if time.monotonic() > deadline:
                 raise TimeoutError(
@@ -135,7 +135,8 @@ class PandaRos2(Robot):
         if missing:
             raise KeyError(f"{self}: action lacks {missing}; expected {ACTION_NAMES}")
         arm = np.array([float(action[n]) for n in ARM_ACTIONS])
-        fresh = self._last_obs is not None and (time.time_ns() - self._last_obs.stamp_ns) <= self.adapter_cfg.safety.watchdog_s * 1e9
+        fresh = (self._last_obs is not None
+                 and self._adapter.age_ns(self._last_obs.stamp_ns, time.time_ns()) <= self.adapter_cfg.safety.watchdog_s * 1e9)
         q = None if self._last_obs is None else self._last_obs.q
         arm_cmd, grip_cmd, _held = self._safety(arm, float(action[GRIPPER_ACTION]), fresh, q)
         now = time.time_ns()

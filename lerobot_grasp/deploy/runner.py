@@ -226,10 +226,10 @@ class DeployRunner:
             except AdapterError as exc:
                 self.stats.error(exc)
                 obs, q_meas = None, None
-            if q_meas is not None and (now_ns - trigger.stamp_ns) > self._watchdog_ns:
+            if q_meas is not None and self.adapter.age_ns(trigger.stamp_ns, now_ns) > self._watchdog_ns:
                 obs, q_meas = None, None  # arrived too late to act on
             if q_meas is not None:
-                self._last_fresh_ns = trigger.stamp_ns
+                self._last_fresh_ns = self.adapter.sync.local_ns(trigger.stamp_ns)  # on the receive clock
                 self._last_tick_T = T
                 self.last_tick = (T, trigger.stamp_ns, policy_tick)
         fresh = self._last_fresh_ns is not None and (now_ns - self._last_fresh_ns) <= self._watchdog_ns

@@ -9,6 +9,12 @@ far forward) is a clock jump: the buffers are cleared and :class:`ClockJumpError
 forward means the stamp advanced more than ``max_clock_jump_s`` beyond what the receive clock
 advanced since the topic's previous message: a topic that was silent (an outage) and resumes with
 stamps that kept pace with the receive clock is not a clock jump, it was stale meanwhile.
+
+Ages ("is this joint state fresh enough to act on?") are on the receive clock: the robot's stamp
+clock may sit any constant offset from the runner's (two PCs without PTP/chrony).  The offset is
+the floor of ``receive - stamp`` over the joint states (the least transport delay seen), allowed to
+rise by ``OFFSET_DRIFT`` (crystal drift) between messages; a message delivered late shows as old,
+a constant offset does not.  A clock jump resets it.
 """
 
 from __future__ import annotations
@@ -37,6 +43,11 @@ def msg_stamp(msg, recv_ns: int) -> int:
     return ns if ns != 0 else recv_ns
 
 
+#: How fast the offset floor may rise [s per s]: 1 ms/s, ~20x the drift of two unsynchronised
+#: PC clocks; a transport delay growing faster than this shows as staleness.
+OFFSET_DRIFT = 1e-3
+
+
 class TopicSync:
     """Buffers of the observation parts of ``cfg`` (``cfg.input_topics()``); :meth:`match` picks one message per part."""
 
@@ -52,6 +63,25 @@ class TopicSync:
         self.last_stamp: dict[str, int] = {}
         self.last_recv: dict[str, int] = {}
         self.counts = {part: 0 for part in self.topics}
+        #: receive clock - stamp clock [ns] (floor estimate; None before the first joint state).
+        self.offset_ns: int | None = None
+        self._offset_recv = 0
+
+    def local_ns(self, stamp_ns: int) -> int:
+        """A robot stamp on the receive clock."""
+        return stamp_ns + (self.offset_ns or 0)
+
+    def age_ns(self, stamp_ns: int, now_ns: int) -> int:
+        """How old a robot-stamped message is at receive-clock time ``now_ns``."""
+        return now_ns - self.local_ns(stamp_ns)
+
+    def _track_offset(self, stamp: int, recv_ns: int) -> None:
+        d = recv_ns - stamp
+        if self.offset_ns is None:
+            self.offset_ns = d
+        else:
+            self.offset_ns = min(self.offset_ns + round(OFFSET_DRIFT * max(0, recv_ns - self._offset_recv)), d)
+        self._offset_recv = recv_ns
 
     def push(self, topic: str, msg: Any, recv_ns: int) -> None:
         """Add one decoded message (any source: rosbags, mcap_ros2, cyclonedds)."""
@@ -78,6 +108,8 @@ class TopicSync:
                     )
             self.last_stamp[part] = stamp
             self.last_recv[part] = recv_ns
+            if part == "joint_states":
+                self._track_offset(stamp, recv_ns)
             self.buffers[part].append(Stamped(stamp, recv_ns, msg))
             self.counts[part] += 1
 
@@ -86,6 +118,7 @@ class TopicSync:
             b.clear()
         self.last_stamp.clear()
         self.last_recv.clear()
+        self.offset_ns = None
 
     def _tf_edge(self, msg):
         for tr in msg.transforms:
@@ -131,7 +164,7 @@ class TopicSync:
             return [self.topics["joint_states"].topic] + [tc.topic for p, tc in self.topics.items() if p != "joint_states" and not self.buffers[p]]
         t = trig[-1].stamp_ns
         out = []
-        if now_ns is not None and (now_ns - t) > round(self.topics["joint_states"].max_age_s * 1e9):
+        if now_ns is not None and self.age_ns(t, now_ns) > round(self.topics["joint_states"].max_age_s * 1e9):
             out.append(self.topics["joint_states"].topic)
         out += [tc.topic for p, tc in self.topics.items() if p != "joint_states" and self.match(p, t) is None]
         return out

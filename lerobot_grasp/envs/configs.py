@@ -14,7 +14,7 @@ from lerobot_grasp.envs.robot import ACTION_MODES, action_dim, robot_state_dim
 from lerobot_grasp.envs.tasks.base import check_level
 from lerobot_grasp.envs.tasks.grasp_cube import GraspCubeConfig, GraspCubeTask
 from lerobot_grasp.envs.tasks.stack_blocks import StackBlocksConfig, StackBlocksTask
-from lerobot_grasp.envs.vector_env import CAMERAS, OBS_TYPES
+from lerobot_grasp.envs.vector_env import CAMERAS, OBS_TYPES, PIXEL_OBS_TYPES
 
 class EnvConfigError(Exception):
     """An invalid ``--env.*`` option (not a ValueError: draccus reports other errors in one line)."""
@@ -37,13 +37,14 @@ class ManipulationEnvConfig(EnvConfig):
     episode_length: int = 125
     #: Curriculum level every env starts at (0 = easiest).
     curriculum_level: int = 0
-    #: ``state`` (joints + object pose) | ``pixels_state`` (adds front + wrist cameras); unset: the policy's.
+    #: ``state`` (joints + object pose) | ``pixels_state`` (adds front + wrist cameras) | ``pixels``
+    #: (front + wrist cameras + proprioception only: what a real arm has); unset: the policy's.
     obs_type: str | None = None
     #: joint_pos | joint_vel | ee_delta | ee_delta_pos | ee_delta_pos_yaw; unset: the policy's, else the task's.
     action_mode: str | None = None
     #: Domain-randomisation preset: none | train | heldout (grasp_cube; the others have none).
     randomization: str = "none"
-    #: Camera image side for ``obs_type=pixels_state`` [px]; unset: the policy's, else 128.
+    #: Camera image side for ``obs_type=pixels_state`` / ``pixels`` [px]; unset: the policy's, else 128.
     image_size: int | None = None
     #: Size of frames from ``render()`` (our own tools' videos) [px].
     render_height: int = 480
@@ -102,12 +103,14 @@ class ManipulationEnvConfig(EnvConfig):
         # The policy-side features (LeRobot keys), as the simulator's descriptor gives them.
         state_dim, env_dim = robot_state_dim(self.action_mode), self.TASK_CLS.env_state_dim
         self.features = {ACTION: PolicyFeature(type=FeatureType.ACTION, shape=(action_dim(self.action_mode),))}
-        if self.state_layout == "joined":
+        if self.obs_type == "pixels":  # proprioception only: no object state, joined or not
+            self.features[OBS_STATE] = PolicyFeature(type=FeatureType.STATE, shape=(state_dim,))
+        elif self.state_layout == "joined":
             self.features[OBS_STATE] = PolicyFeature(type=FeatureType.STATE, shape=(state_dim + env_dim,))
         else:
             self.features[OBS_STATE] = PolicyFeature(type=FeatureType.STATE, shape=(state_dim,))
             self.features[OBS_ENV_STATE] = PolicyFeature(type=FeatureType.ENV, shape=(env_dim,))
-        if self.obs_type == "pixels_state":
+        if self.obs_type in PIXEL_OBS_TYPES:
             for cam in CAMERAS:
                 self.features[f"{OBS_IMAGES}.{cam}"] = PolicyFeature(
                     type=FeatureType.VISUAL, shape=(self.image_size, self.image_size, 3)

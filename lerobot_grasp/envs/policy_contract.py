@@ -8,7 +8,8 @@ named by ``--policy.path`` (LeRobot's own ``parser.get_path_arg``) itself:
 1. ``train_config.json``'s ``env`` section, when the policy was trained on a lerobot_grasp env
    (our trainer, or ``lerobot-train`` with env evaluation): ``action_mode``, ``obs_type``,
    ``image_size`` -- and its env type, which must be this one;
-2. else ``config.json``'s features: camera inputs -> ``pixels_state`` at their size; the action
+2. else ``config.json``'s features: camera inputs -> ``pixels_state`` at their size (``pixels``
+   when the state is the robot's proprioception alone, no object state); the action
    dimension -> the action mode (8 -> ``joint_pos``: the datasets' and robot's joint targets).
 
 The same goes for the state layout: a LeRobot ``Robot`` (``--robot.type=sim``) has ONE state
@@ -86,15 +87,20 @@ def declared_by_policy(env_type: str, policy_dir: Path) -> tuple[dict, str]:
         if mode is not None:
             out["action_mode"] = mode
     images = {k: v for k, v in (cfg.get("input_features") or {}).items() if k.startswith("observation.images.")}
+    state = (inputs.get(OBS_STATE) or {}).get("shape")
     if images:
-        out["obs_type"] = "pixels_state"
+        # cameras + proprioception only (no object state, none joined into the state): ``pixels``
+        proprio_only = (OBS_ENV_STATE not in inputs and state and "action_mode" in out
+                        and int(state[0]) == robot_state_dim(out["action_mode"]))
+        out["obs_type"] = "pixels" if proprio_only or (OBS_ENV_STATE not in inputs and not state) else "pixels_state"
+        if out["obs_type"] == "pixels":
+            out["policy_state_layout"] = "split"
         shape = next(iter(images.values())).get("shape") or []
         if len(shape) == 3:
             out["image_size"] = int(shape[-1])
     elif cfg.get("input_features"):
         out["obs_type"] = "state"
-    state = (inputs.get(OBS_STATE) or {}).get("shape")
-    if layout is None and state and "action_mode" in out:
+    if out.get("policy_state_layout") is None and state and "action_mode" in out:
         # One state vector with the object state appended: recorded from a LeRobot Robot.
         joined = robot_state_dim(out["action_mode"]) + _task_cls(env_type).env_state_dim
         out["policy_state_layout"] = "joined" if int(state[0]) == joined else "split"

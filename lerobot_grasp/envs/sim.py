@@ -13,7 +13,8 @@ What LeRobot sees (``EnvDescriptor``):
 * ``observation.state``: the robot's named state (:func:`lerobot_grasp.envs.names.state_names`);
 * ``observation.environment_state``: the task's object state, named by the task (with
   ``state_layout=joined``, the sim robot's default, appended to ``observation.state`` instead);
-* ``observation.images.front`` / ``.wrist`` with ``obs_type=pixels_state``.  With
+* ``observation.images.front`` / ``.wrist`` with ``obs_type=pixels_state`` or ``pixels`` (the
+  latter without ``observation.environment_state``: cameras + proprioception only).  With
   ``obs_type=state`` a front-camera *preview* ``observation.images.front`` is rendered for the
   first ``preview_envs`` envs only (black for the others; no policy of ours reads it): LeRobot
   0.7's ``lerobot-eval`` writes its videos from an RGB observation and fails without one;
@@ -69,12 +70,14 @@ def settings(
 
     task_cls = _task_of(gym_id)
     states, actions = state_names(action_mode), action_names(action_mode)
-    if state_layout == "joined":  # one state vector, as a LeRobot Robot has
-        states = states + list(task_cls.env_state_names)
+    if obs_type == "pixels":  # proprioception only: nothing to join
         features: dict[str, tuple[int, ...]] = {OBS_STATE: (len(states),), ACTION: (len(actions),)}
+    elif state_layout == "joined":  # one state vector, as a LeRobot Robot has
+        states = states + list(task_cls.env_state_names)
+        features = {OBS_STATE: (len(states),), ACTION: (len(actions),)}
     else:
         features = {OBS_STATE: (len(states),), OBS_ENV_STATE: (task_cls.env_state_dim,), ACTION: (len(actions),)}
-    if obs_type == "pixels_state":
+    if obs_type in ("pixels_state", "pixels"):
         for cam in CAMERAS:
             features[f"{OBS_IMAGES}.{cam}"] = (*image_size, 3)
     elif preview_size:

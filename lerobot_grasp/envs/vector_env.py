@@ -26,7 +26,11 @@ from lerobot_grasp.envs.scene import build_model
 from lerobot_grasp.envs.tasks.base import check_level
 
 CAMERAS = ("front", "wrist")
-OBS_TYPES = ("state", "pixels_state")
+#: ``state``: robot state + the task's object state; ``pixels_state``: both, plus front + wrist
+#: cameras; ``pixels``: cameras + the robot's proprioception only (what a real arm has: no object
+#: state; :meth:`ManipulationVectorEnv.privileged_observation` still gives it to teachers/experts).
+OBS_TYPES = ("state", "pixels_state", "pixels")
+PIXEL_OBS_TYPES = ("pixels_state", "pixels")
 
 
 class ManipulationVectorEnv(VectorEnv):
@@ -103,16 +107,16 @@ class ManipulationVectorEnv(VectorEnv):
         self.single_action_space = gym.spaces.Box(-1.0, 1.0, (self.action_dim,), dtype=np.float32)
         self.action_space = gym.vector.utils.batch_space(self.single_action_space, n)
         state_dim, env_dim = robot_state_dim(task_cfg.action_mode), self._task.env_state_dim
-        if joined_state:
-            spaces: dict[str, gym.Space] = {
-                "agent_pos": gym.spaces.Box(-np.inf, np.inf, (state_dim + env_dim,), dtype=np.float64),
-            }
+        if obs_type == "pixels":  # proprioception only (joined or split: there is no object state to join)
+            spaces: dict[str, gym.Space] = {"agent_pos": gym.spaces.Box(-np.inf, np.inf, (state_dim,), dtype=np.float64)}
+        elif joined_state:
+            spaces = {"agent_pos": gym.spaces.Box(-np.inf, np.inf, (state_dim + env_dim,), dtype=np.float64)}
         else:
             spaces = {
                 "agent_pos": gym.spaces.Box(-np.inf, np.inf, (state_dim,), dtype=np.float64),
                 "environment_state": gym.spaces.Box(-np.inf, np.inf, (env_dim,), dtype=np.float64),
             }
-        if obs_type == "pixels_state":
+        if obs_type in PIXEL_OBS_TYPES:
             h, w = self.image_size
             spaces["pixels"] = gym.spaces.Dict(
                 {cam: gym.spaces.Box(0, 255, (h, w, 3), dtype=np.uint8) for cam in CAMERAS}
@@ -305,17 +309,25 @@ class ManipulationVectorEnv(VectorEnv):
 
     # ------------------------------------------------------------------ observation
     def _observe(self) -> dict:
-        if self.joined_state:
-            obs: dict[str, Any] = {"agent_pos": np.concatenate([self.controller.observe(), self._task.observe()], axis=1)}
+        if self.obs_type == "pixels":
+            obs: dict[str, Any] = {"agent_pos": self.controller.observe()}
+        elif self.joined_state:
+            obs = {"agent_pos": np.concatenate([self.controller.observe(), self._task.observe()], axis=1)}
         else:
             obs = {"agent_pos": self.controller.observe(), "environment_state": self._task.observe()}
-        if self.obs_type == "pixels_state":
+        if self.obs_type in PIXEL_OBS_TYPES:
             obs["pixels"] = self.render_cameras()
         elif self.preview_envs:
             frames = np.zeros((self.num_envs, *self.preview_size, 3), dtype=np.uint8)
             frames[: self.preview_envs] = self.sim.render(np.arange(self.preview_envs), "front", *self.preview_size)
             obs["pixels"] = {"front": frames}
         return obs
+
+    def privileged_observation(self) -> dict[str, np.ndarray]:
+        """The state observation of every env (``agent_pos`` + ``environment_state``, split), whatever
+        ``obs_type`` is: for teachers, scripted experts and critics, never for a camera policy."""
+        self._check_open("privileged_observation")
+        return {"agent_pos": self.controller.observe(), "environment_state": self._task.observe()}
 
     def render_cameras(self, env_ids=None, cameras=CAMERAS, size=None) -> dict[str, np.ndarray]:
         """Batched camera images ``{camera: (n, H, W, 3) uint8}`` for all envs or ``env_ids``."""

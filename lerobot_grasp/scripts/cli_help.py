@@ -71,8 +71,8 @@ def env_options(tool: str, env_type: str, explicit_env_type: bool = False) -> tu
         Opt("env.type", env_type, "grasp_cube | stack_blocks (default grasp_cube, or the --policy.path's task)"),
         Opt("env.curriculum_level", 0, "level every episode starts at (grasp_cube 0-3, stack_blocks 0-2)"),
         Opt("env.action_mode", action_default, ACTION_MODES),
-        Opt("env.obs_type", "state", "state (joints + object pose) | pixels_state (adds front + wrist cameras)"),
-        Opt("env.image_size", 128, "camera image side for obs_type=pixels_state [px]"),
+        Opt("env.obs_type", "state", "state (joints + object pose) | pixels_state (adds front + wrist cameras) | pixels (cameras + proprioception only)"),
+        Opt("env.image_size", 128, "camera image side for obs_type=pixels_state / pixels [px]"),
         Opt("env.episode_length", {"grasp_cube": 125, "stack_blocks": 375}, "control steps per episode (25 Hz)"),
     ]
     if env_type == "stack_blocks":

@@ -2,6 +2,9 @@
 
     lerobot-grasp-record --policy.type=grasp_expert --env.type=grasp_cube --env.obs_type=pixels_state \\
         --num_episodes=20 --num_envs=10 --dataset.repo_id=me/grasp_cube_expert --dataset.root=outputs/ds
+    lerobot-grasp-record --policy.type=grasp_expert --env.obs_type=pixels --stop_after_success_s=1 ...
+                                                    # camera-only demos (the expert reads the privileged
+                                                    # state; the dataset has cameras + proprioception)
     lerobot-grasp-record --policy.path=policies/grasp_cube_ppo --env.action_mode=ee_delta_pos_yaw ...
     lerobot-grasp-record ... --resume=true          # continue an interrupted recording
     lerobot-grasp-record ... --push_to_hub=true     # then upload it (HF_ENDPOINT / HF_TOKEN)
@@ -29,7 +32,7 @@ class DatasetRecordConfig:
     repo_id: str = "local/grasp_cube_rollouts"
     #: Local folder of the dataset (default: ``outputs/datasets/<repo_id>``).
     root: Path | None = None
-    #: Store camera streams as video (``env.obs_type=pixels_state``); false: PNG images in parquet.
+    #: Store camera streams as video (``env.obs_type=pixels_state`` / ``pixels``); false: PNG images in parquet.
     video: bool = True
     private: bool = False
     image_writer_threads: int = 4
@@ -49,6 +52,8 @@ class RecordConfig:
     push_to_hub: bool = False
     num_threads: int | None = None
     progress_bar: bool = True
+    #: End each episode this long [s] after its first success (default: play it to its time limit).
+    stop_after_success_s: float | None = None
 
     def validate(self) -> None:
         path = parser.get_path_arg("policy")
@@ -64,6 +69,8 @@ class RecordConfig:
             raise ValueError(f"num_episodes must be >= 1, got {self.num_episodes}")
         if self.num_envs < 1:
             raise ValueError(f"num_envs must be >= 1, got {self.num_envs}")
+        if self.stop_after_success_s is not None and self.stop_after_success_s < 0:
+            raise ValueError(f"stop_after_success_s must be >= 0 seconds, got {self.stop_after_success_s}")
         if "/" not in self.dataset.repo_id or self.dataset.repo_id.count("/") != 1:
             raise ValueError(f"dataset.repo_id must look like 'user/name', got {self.dataset.repo_id!r}")
         if self.levels:
@@ -93,16 +100,33 @@ def make_runner(policy_cfg, env_cfg):
     return LeRobotPolicyRunner.from_type(policy_cfg.type, env_cfg, device=policy_cfg.device or "cpu")
 
 
+def policy_env_config(policy_cfg, env_cfg):
+    """The env config the policy is built and checked against.  With ``obs_type=pixels`` a policy
+    that reads the object state (a scripted expert, a state teacher) gets the state observation --
+    the recorder hands it the env's privileged state -- while the dataset keeps cameras + proprioception."""
+    import dataclasses
+
+    from lerobot.utils.constants import OBS_ENV_STATE
+
+    from lerobot_grasp.policies.common import ScriptedExpertConfigMixin
+
+    reads_object = isinstance(policy_cfg, ScriptedExpertConfigMixin) or OBS_ENV_STATE in (policy_cfg.input_features or {})
+    if env_cfg.obs_type == "pixels" and reads_object:
+        return dataclasses.replace(env_cfg, obs_type="state")
+    return env_cfg
+
+
 def record(cfg: RecordConfig) -> dict:
     from lerobot_grasp.datasets.cards import command_line
     from lerobot_grasp.datasets.recorder import Recorder, RecordSettings
 
-    runner = make_runner(cfg.policy, cfg.env)
+    runner = make_runner(cfg.policy, policy_env_config(cfg.policy, cfg.env))
     policy_name = str(cfg.policy.pretrained_path) if cfg.policy.pretrained_path else f"policy.type={cfg.policy.type}"
     settings = RecordSettings(
         repo_id=cfg.dataset.repo_id, root=Path(cfg.dataset.root), num_episodes=cfg.num_episodes,
         num_envs=cfg.num_envs, seed=cfg.seed, levels=cfg.levels, use_videos=cfg.dataset.video,
         resume=cfg.resume, image_writer_threads=cfg.dataset.image_writer_threads,
+        stop_after_success_s=cfg.stop_after_success_s,
         provenance={"policy": policy_name, "policy_type": cfg.policy.type, "command": command_line()},
     )
     env = cfg.env.make_batched(cfg.num_envs, num_threads=cfg.num_threads)

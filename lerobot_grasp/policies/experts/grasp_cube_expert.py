@@ -83,7 +83,15 @@ class GraspCubeExpert:
         q = agent_pos[:, Q]
         cube = env_state[:, CUBE_POS]
         tcp, tcp_rot = self.ik.tcp_pose(q)
-        rot_des = rot_z(grasp_yaw(cube_yaw(env_state[:, CUBE_QUAT]))) @ self.home_rot
+        # Of the cube's four equivalent yaws, the one nearest the hand's (not a fixed [-pi/4, pi/4)
+        # window): a cube turned near 45 degrees must not flip the wrist by 90 degrees from one step
+        # to the next (one-frame joint-7 spikes in the demos).  Never more than 90 degrees from home.
+        rel = tcp_rot @ np.swapaxes(self.home_rot, -1, -2)
+        hand_yaw = np.arctan2(rel[:, 1, 0], rel[:, 0, 0])
+        c_yaw = cube_yaw(env_state[:, CUBE_QUAT])
+        yaw_des = hand_yaw + grasp_yaw(c_yaw - hand_yaw)
+        yaw_des = np.where(np.abs(yaw_des) > np.pi / 2, grasp_yaw(c_yaw), yaw_des)
+        rot_des = rot_z(yaw_des) @ self.home_rot
         yaw_err = np.linalg.norm(orientation_error(tcp_rot, rot_des), axis=1)
 
         above = cube + np.array([0.0, 0.0, p.pregrasp_height])
