@@ -124,14 +124,17 @@ def rehearsal(export_dir: Path, seed: int, episodes: int, level: int, backend: s
             log.poll()
             if restart_episode is not None and not restart and len(log.starts) > restart_episode:
                 if time.monotonic() - log.starts[restart_episode][1] >= restart_after_s:
+                    from datetime import datetime
+
                     bridges[0].kill()
+                    kill_wall = datetime.now()
                     logs.append(bridges[0].communicate()[0])
                     t_kill = time.monotonic()
                     time.sleep(outage_s)
                     bridges.append(_bridge(adapter_config, episodes - restart_episode, seed + restart_episode, level, rate_hz,
                                            workdir / "bridge1.json", env))
                     restart = {"killed_in_episode": restart_episode, "killed_after_s": restart_after_s,
-                               "outage_s": outage_s, "t_kill": t_kill}
+                               "outage_s": outage_s, "t_kill": t_kill, "kill_wall": kill_wall}
             time.sleep(0.02)
         logs.append(bridges[-1].communicate()[0])
         r_log, _ = runner.communicate(timeout=60)
@@ -147,12 +150,24 @@ def rehearsal(export_dir: Path, seed: int, episodes: int, level: int, backend: s
     runner_stats = json.loads(runner_out.read_text())
     if restart:
         # the new bridge's first episode start after the kill: how long until commands flow again
-        t_kill = restart.pop("t_kill")
-        restart["new_bridge_first_episode_after_kill_s"] = next(t for s_, t in log.starts if t > t_kill) - t_kill
+        restart.pop("t_kill")
+        kill_wall = restart.pop("kill_wall")
         restart["runner_exit_code"] = runner.returncode
         lines = r_log.splitlines()
         restart["runner_publisher_log"] = [ln for ln in lines if "publisher" in ln][:6]
         restart["runner_stale_status_lines"] = sum(1 for ln in lines if "stale /joint_states" in ln)
+        # the outage as the runner saw it: its "publisher left" .. "publisher is back" log lines
+        from datetime import datetime
+
+        def stamp(key):
+            ln = next((ln for ln in lines if "/joint_states" in ln and key in ln), None)
+            return None if ln is None else datetime.strptime(ln[:23], "%Y-%m-%d %H:%M:%S,%f")
+
+        left, back = stamp("publisher left"), stamp("publisher is back")
+        # a SIGKILLed writer is reported gone only when its DDS lease expires (Cyclone: 10 s); the
+        # watchdog holds the arm long before (stale after watchdog_s)
+        restart["runner_saw_publisher_left_after_kill_s"] = (left - kill_wall).total_seconds() if left else None
+        restart["joint_states_back_after_kill_s"] = (back - kill_wall).total_seconds() if back else None
     return {"bridge": bridge, "runner": runner_stats, "outcomes": log.ends, "restart": restart}
 
 
