@@ -113,15 +113,18 @@ class Recorder:
 
         from lerobot_grasp.datasets.video import video_backend
 
+        # Videos are encoded as frames are added (no PNG staging: that was 90% of the write time);
+        # a full encoder queue blocks, it never drops a frame.
+        stream = {"streaming_encoding": True, "encoder_drop_on_full": False} if self.s.use_videos else {}
         if self.root.exists():
             fork(self.root, self.staging)
             ds = LeRobotDataset.resume(self.s.repo_id, root=self.staging, video_backend=video_backend(),
-                                       image_writer_threads=self.s.image_writer_threads)
+                                       image_writer_threads=self.s.image_writer_threads, **stream)
         else:
             ds = LeRobotDataset.create(self.s.repo_id, fps=int(self.env.metadata["render_fps"]), features=features,
                                        root=self.staging, robot_type=ROBOT_TYPE, use_videos=self.s.use_videos,
                                        image_writer_threads=self.s.image_writer_threads,
-                                       video_backend=video_backend())
+                                       video_backend=video_backend(), **stream)
         self._add_episode_columns(ds)
         return ds
 

@@ -44,6 +44,9 @@ class ManipulationEnvConfig(EnvConfig):
     action_mode: str | None = None
     #: Domain-randomisation preset: none | train | heldout (grasp_cube; the others have none).
     randomization: str = "none"
+    #: Visual randomisation (lights, colours, cameras, pixel noise; camera observations only):
+    #: none | train | heldout (disjoint from train) -- :mod:`lerobot_grasp.envs.visual`.
+    visual_randomization: str = "none"
     #: Camera image side for ``obs_type=pixels_state`` / ``pixels`` [px]; unset: the policy's, else 128.
     image_size: int | None = None
     #: Size of frames from ``render()`` (our own tools' videos) [px].
@@ -90,6 +93,10 @@ class ManipulationEnvConfig(EnvConfig):
             raise ValueError(f"env.episode_length must be >= 1 control steps, got {self.episode_length}")
         if self.obs_type not in OBS_TYPES:
             raise ValueError(f"env.obs_type must be one of {OBS_TYPES}, got {self.obs_type!r}")
+        from lerobot_grasp.envs.visual import VISUAL_PRESETS
+
+        if self.visual_randomization not in VISUAL_PRESETS:
+            raise ValueError(f"env.visual_randomization must be one of {sorted(VISUAL_PRESETS)}, got {self.visual_randomization!r}")
         if self.action_mode not in ACTION_MODES:
             raise ValueError(f"env.action_mode must be one of {ACTION_MODES}, got {self.action_mode!r}")
         if self.vectorization not in VECTORIZATIONS:
@@ -146,6 +153,7 @@ class ManipulationEnvConfig(EnvConfig):
             **self.task_kwargs(),
             "obs_type": self.obs_type,
             "image_size": (self.image_size, self.image_size),
+            "visual_randomization": self.visual_randomization,
             "render_mode": "rgb_array",
             "render_size": (self.render_height, self.render_width),
             "max_episode_steps": self.episode_length,

@@ -117,22 +117,47 @@ class BatchedSim:
         camera: str,
         height: int,
         width: int,
+        fast: bool = False,
     ) -> np.ndarray:
         """Render ``camera`` for the selected simulations: ``(len(ids), H, W, 3)`` uint8."""
-        key = (height, width)
+        return self.render_cameras(ids, (camera,), height, width, fast=fast)[camera]
+
+    def render_cameras(self, ids, cameras, height: int, width: int, fast: bool = True) -> dict[str, np.ndarray]:
+        """Render every camera of ``cameras`` for the selected simulations: ``{camera: (len(ids), H, W, 3)}``.
+
+        Per simulation the model parameters and kinematics are set once for all cameras.
+        ``fast`` (policy cameras): no multisampling and no mirror pass for reflective materials --
+        4x faster on a software GL (Mesa llvmpipe: 10.8 -> 2.7 ms per 128x128 image), 1.1/255 mean
+        pixel difference; shadows and lighting stay (``benchmarks/bench_render.py``).
+        """
+        key = (height, width, fast)
         scratch = self._render_scratch.get(key)
         if scratch is None:
             model = self.get_model(0)
+            if fast:
+                model.vis.quality.offsamples = 0
             scratch = {
                 "model": model,
                 "data": mujoco.MjData(model),
                 "renderer": mujoco.Renderer(model, height=height, width=width),
+                "cams": {},
             }
+            if fast:
+                scratch["renderer"].scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = False
             self._render_scratch[key] = scratch
         model, data, renderer = scratch["model"], scratch["data"], scratch["renderer"]
+        cams = scratch["cams"]
+        for cam in cameras:
+            if cam not in cams:
+                cam_id = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, cam)
+                if cam_id < 0:
+                    raise ValueError(f"no camera {cam!r} in the model")
+                c = mujoco.MjvCamera()
+                c.type, c.fixedcamid = mujoco.mjtCamera.mjCAMERA_FIXED, cam_id
+                cams[cam] = c
         expanded = self._expanded_fields()
         ids = np.asarray(ids, dtype=np.int64)
-        out = np.empty((len(ids), height, width, 3), dtype=np.uint8)
+        out = {cam: np.empty((len(ids), height, width, 3), dtype=np.uint8) for cam in cameras}
         for k, sim in enumerate(ids):
             for name, values in expanded.items():  # per-simulation parameters (sizes, colours)
                 getattr(model, name)[...] = values[sim]
@@ -140,8 +165,9 @@ class BatchedSim:
             data.qvel[:] = self.qvel[sim]
             mujoco.mj_kinematics(model, data)
             mujoco.mj_camlight(model, data)
-            renderer.update_scene(data, camera=camera)
-            renderer.render(out=out[k])
+            for cam in cameras:
+                renderer.update_scene(data, camera=cams[cam])
+                renderer.render(out=out[cam][k])
         return out
 
     def _expanded_fields(self) -> dict[str, np.ndarray]:

@@ -23,14 +23,14 @@ class ManipulationEnv(gym.Env):
 
     def __init__(self, task_cls, task_cfg, *, obs_type: str = "state", image_size=(128, 128),
                  render_mode: str | None = "rgb_array", render_size=(480, 640), preview_size=None,
-                 joined_state: bool = False) -> None:
+                 joined_state: bool = False, visual_randomization: str = "none") -> None:
         # preview_size (obs_type=state): a front-camera frame in obs["pixels"]["front"] (LeRobot's videos).
         self.vec = ManipulationVectorEnv(
             task_cls, task_cfg, num_envs=1, obs_type=obs_type, image_size=image_size,
             render_mode=render_mode, render_size=render_size, render_env_ids=[0],
             num_threads=1, autoreset=False,
             preview_envs=int(preview_size is not None), preview_size=preview_size or (96, 96),
-            joined_state=joined_state,
+            joined_state=joined_state, visual_randomization=visual_randomization,
         )
         self.cfg = task_cfg
         self.metadata = dict(self.metadata, render_fps=self.vec.metadata["render_fps"])

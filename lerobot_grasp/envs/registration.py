@@ -20,7 +20,8 @@ TASKS = {
     "lerobot_grasp/StackBlocks-v0": (StackBlocksTask, StackBlocksConfig),
 }
 
-_ENV_KWARGS = {"obs_type", "image_size", "render_mode", "render_size", "preview_size", "joined_state"}
+_ENV_KWARGS = {"obs_type", "image_size", "render_mode", "render_size", "preview_size", "joined_state",
+               "visual_randomization"}
 _VEC_KWARGS = _ENV_KWARGS | {"render_env_ids", "num_threads", "autoreset", "preview_envs", "lerobot_metrics"}
 
 

@@ -57,6 +57,7 @@ class ManipulationVectorEnv(VectorEnv):
         preview_size: tuple[int, int] | None = (96, 96),
         lerobot_metrics: bool = False,
         joined_state: bool = False,
+        visual_randomization: str = "none",
     ) -> None:
         if obs_type not in OBS_TYPES:
             raise ValueError(f"obs_type must be one of {OBS_TYPES}, got {obs_type!r}")
@@ -101,6 +102,13 @@ class ManipulationVectorEnv(VectorEnv):
             joint_speed_scale=task_cfg.joint_speed_scale,
         )
         self._task.bind(self.sim, self.controller)
+        from lerobot_grasp.envs.visual import VISUAL_PRESETS, VisualRandomizer
+
+        if visual_randomization not in VISUAL_PRESETS:
+            raise ValueError(f"visual_randomization must be one of {sorted(VISUAL_PRESETS)}, got {visual_randomization!r}")
+        #: Lights, colours, cameras and pixel noise per env and episode (:mod:`lerobot_grasp.envs.visual`).
+        self.visual = VisualRandomizer(self.sim, self.model, VISUAL_PRESETS[visual_randomization],
+                                       [obj.name for obj in self._task.scene.objects])
 
         n = self.num_envs
         self.action_dim = self.controller.action_dim
@@ -248,6 +256,7 @@ class ManipulationVectorEnv(VectorEnv):
         self.levels[ids] = self.next_levels[ids]
         self.sim.reset(ids)
         self._task.reset(ids, self.keys[ids], self.episodes[ids], self.levels[ids])
+        self.visual.reset(ids, self.keys[ids], self.episodes[ids])
         self.sim.forward(ids)
         self.episodes[ids] += 1
         self.elapsed[ids] = 0
@@ -317,9 +326,13 @@ class ManipulationVectorEnv(VectorEnv):
             obs = {"agent_pos": self.controller.observe(), "environment_state": self._task.observe()}
         if self.obs_type in PIXEL_OBS_TYPES:
             obs["pixels"] = self.render_cameras()
+            if self.visual.active:  # the episode's image noise (deterministic per env, episode and step)
+                ids = np.arange(self.num_envs)
+                obs["pixels"] = {cam: self.visual.add_noise(img, ids, self.keys, self.episodes, self.elapsed, c)
+                                 for c, (cam, img) in enumerate(obs["pixels"].items())}
         elif self.preview_envs:
             frames = np.zeros((self.num_envs, *self.preview_size, 3), dtype=np.uint8)
-            frames[: self.preview_envs] = self.sim.render(np.arange(self.preview_envs), "front", *self.preview_size)
+            frames[: self.preview_envs] = self.sim.render(np.arange(self.preview_envs), "front", *self.preview_size, fast=True)
             obs["pixels"] = {"front": frames}
         return obs
 
@@ -334,7 +347,7 @@ class ManipulationVectorEnv(VectorEnv):
         self._check_open("render_cameras")
         ids = np.arange(self.num_envs) if env_ids is None else np.asarray(env_ids)
         h, w = size or self.image_size
-        return {cam: self.sim.render(ids, cam, h, w) for cam in cameras}
+        return self.sim.render_cameras(ids, tuple(cameras), h, w)
 
     def render(self):
         """Front-camera frames of ``render_env_ids`` at ``render_size`` (HWC uint8)."""

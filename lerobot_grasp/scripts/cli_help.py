@@ -73,6 +73,7 @@ def env_options(tool: str, env_type: str, explicit_env_type: bool = False) -> tu
         Opt("env.action_mode", action_default, ACTION_MODES),
         Opt("env.obs_type", "state", "state (joints + object pose) | pixels_state (adds front + wrist cameras) | pixels (cameras + proprioception only)"),
         Opt("env.image_size", 128, "camera image side for obs_type=pixels_state / pixels [px]"),
+        Opt("env.visual_randomization", "none", "lights, colours, cameras, pixel noise: none | train | heldout"),
         Opt("env.episode_length", {"grasp_cube": 125, "stack_blocks": 375}, "control steps per episode (25 Hz)"),
     ]
     if env_type == "stack_blocks":
