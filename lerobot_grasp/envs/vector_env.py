@@ -24,6 +24,7 @@ from lerobot_grasp.envs.engine import BatchedSim, SimulationError
 from lerobot_grasp.envs.robot import PandaController, robot_state_dim
 from lerobot_grasp.envs.scene import build_model
 from lerobot_grasp.envs.tasks.base import check_level
+from lerobot_grasp.envs.visual import VISUAL_PRESETS, VisualRandomizer
 
 CAMERAS = ("front", "wrist")
 #: ``state``: robot state + the task's object state; ``pixels_state``: both, plus front + wrist
@@ -102,8 +103,6 @@ class ManipulationVectorEnv(VectorEnv):
             joint_speed_scale=task_cfg.joint_speed_scale,
         )
         self._task.bind(self.sim, self.controller)
-        from lerobot_grasp.envs.visual import VISUAL_PRESETS, VisualRandomizer
-
         if visual_randomization not in VISUAL_PRESETS:
             raise ValueError(f"visual_randomization must be one of {sorted(VISUAL_PRESETS)}, got {visual_randomization!r}")
         #: Lights, colours, cameras and pixel noise per env and episode (:mod:`lerobot_grasp.envs.visual`).

@@ -47,19 +47,17 @@ class Buffer:
         self.i, self.n = int((self.i + k) % self.cap), min(self.cap, self.n + k)
 
     def batch(self, idx: np.ndarray) -> dict[str, torch.Tensor]:
-        out = {f"observation.images.{c}": torch.from_numpy(v[idx]).permute(0, 3, 1, 2).float() / 255.0
-               for c, v in self.img.items()}
-        out[OBS_STATE] = torch.from_numpy(self.state[idx])
+        out = student_batch({"pixels": {c: v[idx] for c, v in self.img.items()}, "agent_pos": self.state[idx]})
         out[ACTION] = torch.from_numpy(self.action[idx])
         return out
 
 
 def student_batch(obs: dict) -> dict[str, torch.Tensor]:
-    """An env observation as the student reads it (LeRobot's env preprocessing: CHW float in [0, 1])."""
-    out = {f"observation.images.{c}": torch.from_numpy(v).permute(0, 3, 1, 2).float() / 255.0
-           for c, v in obs["pixels"].items()}
-    out[OBS_STATE] = torch.from_numpy(obs["agent_pos"]).float()
-    return out
+    """An env observation as the student reads it: LeRobot's own env preprocessing (what
+    ``lerobot-eval`` feeds the policy), so training and evaluation inputs are the same."""
+    from lerobot.envs.utils import preprocess_observation
+
+    return preprocess_observation(obs)
 
 
 @torch.no_grad()
