@@ -18,7 +18,7 @@ from cli_helpers import REPO, attr, config_class, parse_config, run
 
 PPO = REPO / "policies" / "grasp_cube_ppo"
 STACK_PPO = REPO / "policies" / "stack_blocks_ppo"
-TOOLS = ("train", "eval", "record", "replay", "push", "export", "deploy", "convert", "sim-bridge", "env-server-config")
+TOOLS = ("train", "distill", "eval", "record", "replay", "push", "export", "deploy", "convert", "sim-bridge", "env-server-config")
 
 
 # ------------------------------------------------------------------ --env.* without --env.type

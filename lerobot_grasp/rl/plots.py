@@ -38,3 +38,34 @@ def plot_learning_curve(history: list[dict], path: Path, title: str = "PPO") -> 
     fig.savefig(tmp, dpi=100)
     plt.close(fig)
     tmp.replace(path)
+
+
+def plot_distill_curve(history: list[dict], path: Path, title: str = "DAgger: camera student from the state teacher") -> None:
+    """The student's success in the envs it drove (per level) and its imitation loss, per iteration."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    if not history:
+        return
+    frames = [h["frames"] / 1e3 for h in history]
+    fig, axes = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    levels = sorted({int(k[len("student_success_level"):]) for h in history for k in h
+                     if k.startswith("student_success_level")})
+    for lv in levels:
+        pts = [(f, h[f"student_success_level{lv}"]) for f, h in zip(frames, history) if f"student_success_level{lv}" in h]
+        axes[0].plot(*zip(*pts), ".-", label=f"student, level {lv}")
+    axes[0].plot(frames, [h["beta"] for h in history], "k:", label="beta (share of teacher-driven envs)")
+    axes[0].set_ylabel("success rate (training episodes)")
+    axes[0].set_ylim(-0.02, 1.02)
+    axes[0].legend(fontsize=8, loc="lower right")
+    axes[1].semilogy(frames, [h["loss"] for h in history], color="tab:red")
+    axes[1].set_ylabel("imitation loss (MSE to teacher)")
+    axes[1].set_xlabel("DAgger frames collected (thousands)")
+    fig.suptitle(title)
+    fig.tight_layout()
+    tmp = Path(path).with_suffix(".tmp.png")
+    fig.savefig(tmp, dpi=100)
+    plt.close(fig)
+    tmp.replace(path)

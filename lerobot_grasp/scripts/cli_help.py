@@ -297,6 +297,49 @@ _tool(Tool(
 ))
 
 
+_tool(Tool(
+    "lerobot-grasp-distill", "DAgger: a camera-only grasp_vision student labelled by the state PPO teacher.",
+    "lerobot_grasp.scripts.distill:DistillConfig",
+    ("lerobot-grasp-distill --output_dir=outputs/distill/run1 --max_minutes=90",
+     "lerobot-grasp-distill --output_dir=outputs/distill/run1 --resume=true"),
+    (
+        ("run", (
+            CONFIG_PATH,
+            Opt("output_dir", None, "run folder (checkpoints, data, history.json, learning_curve.png)",
+                shown="outputs/distill/<date>"),
+            Opt("resume", False, "continue the run in --output_dir exactly"),
+            Opt("teacher_path", "policies/grasp_cube_ppo", "the state grasp_ppo teacher (dir or Hub repo id)"),
+            Opt("num_envs", 32, "parallel envs; each iteration runs one episode in each"),
+            Opt("iterations", 60, "DAgger iterations"),
+            Opt("updates_per_iter", 100, "gradient steps on the aggregated buffer per iteration"),
+            Opt("batch_size", 256, "samples per gradient step"),
+            Opt("buffer_size", 150000, "frames the aggregated buffer keeps (oldest dropped first)"),
+            Opt("beta_decay_iters", 8, "teacher-driven share of envs decays 1 -> beta_min over these iterations"),
+            Opt("beta_min", 0.0, "floor of that share"),
+            Opt("levels", [2, 3], "curriculum levels the episodes draw from"),
+            Opt("seed", 0, "random seed"),
+            Opt("max_minutes", None, "wall-clock budget (checkpoint, then stop; --resume continues)"),
+            Opt("save_freq", 5, "iterations between checkpoints"),
+            Opt("num_threads", None, "MuJoCo / torch threads (None: one per core)"),
+        )),
+        ("env (the student's: cameras + proprioception)", (
+            Opt("env.type", "grasp_cube", "the task"),
+            Opt("env.obs_type", "pixels", "must be pixels (front + wrist cameras + proprioception)"),
+            Opt("env.image_size", 64, "camera image side [px]"),
+            Opt("env.visual_randomization", "train", "none | train | heldout"),
+            Opt("env.action_mode", "ee_delta_pos_yaw", "the teacher's action mode"),
+        )),
+        ("policy (grasp_vision)", (
+            Opt("policy.conv_channels", [16, 32, 64, 64], "CNN channels per camera (3x3, stride 2)"),
+            Opt("policy.num_keypoints", 32, "spatial-softmax keypoints per camera"),
+            Opt("policy.learning_rate", 3e-4, "AdamW learning rate"),
+            Opt("policy.augment_shift_px", 4, "random-shift augmentation [px]"),
+            POLICY_DEVICE,
+        )),
+    ),
+))
+
+
 def selected_env_type(args: Sequence[str]) -> str:
     t = arg_value(args, "env.type") or policy_env_type(args) or "grasp_cube"
     return t if t in ENV_TYPES else "grasp_cube"

@@ -42,6 +42,10 @@ def train() -> None:
     _run("lerobot-grasp-train", "train")
 
 
+def distill() -> None:
+    _run("lerobot-grasp-distill", "distill")
+
+
 def eval() -> None:  # noqa: A001  (the tool's name)
     _run("lerobot-grasp-eval", "eval")
 

@@ -48,7 +48,10 @@ def random_shift(img: Tensor, pad: int) -> Tensor:
     padded = nn.functional.pad(img, (pad, pad, pad, pad), mode="replicate")
     dx = torch.randint(0, 2 * pad + 1, (b,), device=img.device)
     dy = torch.randint(0, 2 * pad + 1, (b,), device=img.device)
-    return torch.stack([padded[i, :, dy[i]:dy[i] + h, dx[i]:dx[i] + w] for i in range(b)])
+    rows = (dy[:, None] + torch.arange(h, device=img.device))[:, None, :, None]  # (b, 1, h, 1)
+    cols = (dx[:, None] + torch.arange(w, device=img.device))[:, None, None, :]  # (b, 1, 1, w)
+    chans = torch.arange(img.shape[1], device=img.device)[None, :, None, None]
+    return padded[torch.arange(b, device=img.device)[:, None, None, None], chans, rows, cols]
 
 
 class GraspVisionPolicy(PreTrainedPolicy):
