@@ -71,3 +71,35 @@ def test_export_cli_and_wrong_policy_type(tmp_path, monkeypatch, capsys):
     with pytest.raises(ValueError, match="only 'grasp_ppo'"):
         export_policy(tmp_path / "expert", tmp_path / "x")
     assert not (tmp_path / "x").exists()
+
+
+VISION = Path(__file__).resolve().parents[1] / "policies" / "grasp_cube_vision"
+
+
+def test_camera_student_exports_with_its_cnn_and_matches_on_rendered_frames(tmp_path):
+    """The shipped grasp_vision student: uint8 camera frames + state in, ONNX/TorchScript = PyTorch."""
+    from lerobot_grasp.deploy.export import vision_reference_action
+    from lerobot_grasp.envs.configs import GraspCubeEnv
+
+    meta = export_policy(VISION, tmp_path / "v")
+    assert meta["policy_type"] == "grasp_vision"
+    assert [(i["name"], i["shape"], i["dtype"]) for i in meta["inputs"]] == [
+        ("observation.images.front", [64, 64, 3], "uint8"), ("observation.images.wrist", [64, 64, 3], "uint8"),
+        ("observation.state", [26], "float32")]
+    policy, _ = load_policy(VISION)
+    env = GraspCubeEnv(obs_type="pixels", image_size=64, action_mode="ee_delta_pos_yaw", curriculum_level=3,
+                       visual_randomization="train").make_batched(4, num_threads=1)
+    obs, _ = env.reset(seed=5)
+    frames = []
+    for _ in range(8):
+        frames.append([obs["pixels"]["front"].copy(), obs["pixels"]["wrist"].copy(), obs["agent_pos"].astype(np.float32)])
+        obs, *_ = env.step(vision_reference_action(policy, frames[-1]))
+    env.close()
+    inputs = [np.concatenate(parts) for parts in zip(*frames)]
+    ref = vision_reference_action(policy, inputs)
+    for backend in ("torchscript", "onnx"):
+        exp = ExportedPolicy(tmp_path / "v", backend)
+        assert np.abs(exp(*inputs) - ref).max() <= 1e-5, backend
+        assert np.abs(exp(*(x[3] for x in inputs)) - ref[3]).max() <= 1e-5, backend  # one frame
+        with pytest.raises(ValueError, match="observation.images.front: expected shape"):
+            exp(inputs[0][:, :32], inputs[1], inputs[2])

@@ -90,6 +90,9 @@ def load_deploy_policy(path: str | Path, backend: str = "torchscript") -> Loaded
         adim = policy.action_dim
     else:
         raise FileNotFoundError(f"{path}: neither an export directory (export.json) nor a LeRobot policy (config.json)")
+    if any(k.startswith("observation.images.") for k in feats):
+        raise ValueError(f"{path}: a camera policy (grasp_vision); lerobot-grasp-deploy runs state policies "
+                         "(observation.state + observation.environment_state) only, for now")
     if mode is None or freq is None:
         raise ValueError(f"{path}: the action mode / control rate the policy was trained with is unknown (no train_config.json env)")
     return LoadedPolicy(fn, feats, adim, mode, float(freq), desc, env_type)

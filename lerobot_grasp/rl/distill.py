@@ -145,6 +145,10 @@ class DAgger:
         self.episode_length = int(env._max_episode_steps)
 
     # ------------------------------------------------------------------ one iteration
+    def _on_device(self, batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+        device = next(self.student.parameters()).device
+        return {k: v.to(device, non_blocking=True) for k, v in batch.items()}
+
     def collect(self) -> dict:
         s, env, it = self.s, self.env, self.iteration
         rng = _rng(s.seed, it, 0)
@@ -168,7 +172,7 @@ class DAgger:
             act = label
             if not by_teacher.all():
                 with torch.no_grad():
-                    act = np.where(by_teacher[:, None], label, self.student.select_action(student_batch(obs)).numpy())
+                    act = np.where(by_teacher[:, None], label, self.student.select_action(self._on_device(student_batch(obs))).cpu().numpy())
             obs, _r, term, trunc, info = env.step(act)
             success |= alive & np.asarray(info["is_success"], bool)
             alive &= ~(term | trunc)
@@ -196,7 +200,8 @@ class DAgger:
         self.student.train()
         losses = []
         for _ in range(s.updates_per_iter):
-            loss, _ = self.student.forward(self.buffer.batch(rng.integers(0, self.buffer.n, min(s.batch_size, self.buffer.n))))
+            idx = rng.integers(0, self.buffer.n, min(s.batch_size, self.buffer.n))
+            loss, _ = self.student.forward(self._on_device(self.buffer.batch(idx)))
             self.optimizer.zero_grad()
             loss.backward()
             self.optimizer.step()
