@@ -46,14 +46,29 @@ def in_sim_success(policy_dir: Path, seed: int, episodes: int, level: int) -> li
     from lerobot_grasp.envs.vector_env import ManipulationVectorEnv
 
     policy, env_info = load_policy(policy_dir)
-    cfg = GraspCubeConfig(action_mode=env_info["action_mode"], curriculum_level=level)
-    env = ManipulationVectorEnv(GraspCubeTask, cfg, num_envs=episodes, render_mode=None, autoreset=False)
+    vision = policy.name == "grasp_vision"
+    if vision:  # the camera student: its pixels env (no visual randomisation: the bridge renders the nominal scene)
+        from lerobot_grasp.envs.configs import GraspCubeEnv
+
+        env = GraspCubeEnv(obs_type="pixels", image_size=int(env_info["image_size"]), action_mode=env_info["action_mode"],
+                           curriculum_level=level).make_batched(episodes, autoreset=False)
+        max_steps = env._max_episode_steps
+    else:
+        cfg = GraspCubeConfig(action_mode=env_info["action_mode"], curriculum_level=level)
+        env = ManipulationVectorEnv(GraspCubeTask, cfg, num_envs=episodes, render_mode=None, autoreset=False)
+        max_steps = cfg.max_episode_steps
     obs, _ = env.reset(seed=seed)  # env i replays a single env seeded seed + i
     success = np.zeros(episodes, dtype=bool)
-    for _ in range(cfg.max_episode_steps):
-        batch = {k: torch.as_tensor(obs[o], dtype=torch.float32) for k, o in
-                 (("observation.state", "agent_pos"), ("observation.environment_state", "environment_state"))}
-        obs, _r, term, _t, info = env.step(policy.select_action(batch).numpy())
+    for _ in range(max_steps):
+        if vision:
+            from lerobot_grasp.deploy.export import vision_reference_action
+
+            action = vision_reference_action(policy, [obs["pixels"]["front"], obs["pixels"]["wrist"], obs["agent_pos"]])
+        else:
+            batch = {k: torch.as_tensor(obs[o], dtype=torch.float32) for k, o in
+                     (("observation.state", "agent_pos"), ("observation.environment_state", "environment_state"))}
+            action = policy.select_action(batch).numpy()
+        obs, _r, term, _t, info = env.step(action)
         success |= info["is_success"]
         if term.all():
             break
@@ -184,11 +199,16 @@ def main() -> None:
                     help="kill the bridge (SIGKILL) mid-way through this episode and start a new one")
     ap.add_argument("--restart_after_s", type=float, default=2.0)
     ap.add_argument("--outage_s", type=float, default=1.0)
-    ap.add_argument("--adapter_config", default=str(ROOT / "configs" / "deploy_panda_ros2.yaml"))
+    ap.add_argument("--adapter_config", default=None,
+                    help="default: configs/deploy_panda_ros2.yaml, or deploy_panda_ros2_vision.yaml for a camera policy")
     ap.add_argument("--out", default=str(ROOT / "docs" / "results" / "deploy_loopback.json"))
     args = ap.parse_args()
 
     from lerobot_grasp.deploy.export import export_policy
+
+    if args.adapter_config is None:
+        vision = json.loads((Path(args.policy) / "config.json").read_text()).get("type") == "grasp_vision"
+        args.adapter_config = str(ROOT / "configs" / ("deploy_panda_ros2_vision.yaml" if vision else "deploy_panda_ros2.yaml"))
 
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)

@@ -130,3 +130,54 @@ def test_a_robot_faster_than_its_commands_keeps_moving_between_them(dp, rate_hz)
     ref, fast = travel(50.0), travel(rate_hz)
     assert ref > 0.2
     assert abs(fast - ref) < 0.1 * ref, (ref, fast)
+
+
+def test_camera_student_closed_loop_over_dds(tmp_path):
+    """The camera-only student, exported with its CNN, drives the sim bridge from its two camera
+    topics (sensor_msgs/Image) + joint states alone: no cube pose is published or read."""
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    from bench_deploy_loopback import in_sim_success
+
+    from lerobot_grasp.deploy.export import export_policy
+    from lerobot_grasp.scripts.deploy import AdapterArgs, DeployConfig, PolicyArgs, deploy
+
+    vision = ROOT / "policies" / "grasp_cube_vision"
+    export_policy(vision, tmp_path / "exp", formats=("onnx",))
+    cfg_path = ROOT / "configs" / "deploy_panda_ros2_vision.yaml"
+    cfg = AdapterConfig.from_yaml(cfg_path)
+    assert cfg.object_pose is None and sorted(cfg.cameras) == ["front", "wrist"]
+    env = dict(os.environ, ROS_DOMAIN_ID=str(DOMAIN + 3))
+    bridge = subprocess.Popen(
+        [str(Path(sys.executable).parent / "lerobot-grasp-sim-bridge"), f"--adapter_config={cfg_path}", "--episodes=2",
+         "--seed=1000", "--loopback=true", f"--out={tmp_path / 'bridge.json'}"],
+        env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        os.environ["ROS_DOMAIN_ID"] = str(DOMAIN + 3)
+        result = deploy(DeployConfig(policy=PolicyArgs(str(tmp_path / "exp"), "onnx"), adapter=AdapterArgs(str(cfg_path)),
+                                     source="dds", loopback=True, episode_topic="/lerobot_grasp/episode", max_episodes=2,
+                                     topic_wait_s=120, stats_out=str(tmp_path / "runner.json")))
+        log, _ = bridge.communicate(timeout=120)
+    finally:
+        os.environ.pop("ROS_DOMAIN_ID", None)
+        if bridge.poll() is None:
+            bridge.kill()
+    assert bridge.returncode == 0, log[-3000:]
+    b = json.loads((tmp_path / "bridge.json").read_text())
+    diag = f"bridge: {b}; runner: {result}"
+    assert b["episodes"] == 2 and b["bad_commands"] == 0, diag
+    assert result["episodes"] == 2 and not result["errors"], diag
+    assert result["policy_steps"] >= 0.8 * 2 * 125, diag  # camera frames arrived for (nearly) every policy step
+    if b["missed_ticks"] == 0 and result["holds"] == 0:
+        assert b["successes"] == in_sim_success(vision, 1000, 2, 3), diag
+
+
+def test_a_state_policy_refuses_an_adapter_without_the_cube_pose():
+    from lerobot_grasp.deploy.adapter import ObservationAdapter
+
+    cfg = AdapterConfig.from_yaml(ROOT / "configs" / "deploy_panda_ros2_vision.yaml")
+    adapter = ObservationAdapter(cfg, "ee_delta_pos_yaw")
+    with pytest.raises(AdapterError, match="observation.environment_state.*object_pose: null"):
+        adapter.check_policy({"observation.state": (26,), "observation.environment_state": (10,)}, 5, "grasp_cube")
+    adapter.check_policy({"observation.images.front": (64, 64, 3), "observation.images.wrist": (64, 64, 3),
+                          "observation.state": (26,)}, 5, "grasp_cube")  # the camera student: fine
+    adapter.close()

@@ -44,7 +44,7 @@ LEROBOT_CLIS = {  # LeRobot's own tools: module, config class
     "lerobot-env-server": ("lerobot.scripts.lerobot_env_server", "lerobot.scripts.lerobot_env_server:EnvServerLaunchConfig"),
 }
 OUR_MODULES = {f"lerobot-grasp-{m.replace('_', '-')}": m for m in
-               ("train", "eval", "record", "replay", "push", "export", "deploy", "convert", "sim_bridge",
+               ("train", "distill", "eval", "record", "replay", "push", "export", "deploy", "convert", "sim_bridge",
                 "env_server_config")}
 
 #: Small sizes for the runs: flag -> value, replacing the command's own.

@@ -47,7 +47,7 @@ TASK, ENV_TYPE = GraspCubeTask, "grasp_cube"
 class Observation:
     stamp_ns: int
     state: np.ndarray  # agent_pos
-    env_state: np.ndarray
+    env_state: np.ndarray | None  # None without an object_pose topic (camera policies)
     q: np.ndarray
     dq: np.ndarray
     fingers: np.ndarray
@@ -74,13 +74,16 @@ class ObservationAdapter:
                 f"the policy was trained on --env.type={env_type}; deployment builds GraspCube observations only "
                 f"(--env.type={ENV_TYPE}: one object pose topic, the cube)"
             )
-        want = {
-            OBS_STATE: (robot_layout(self.action_mode).dim,),
-            OBS_ENV_STATE: (TASK.env_layout.dim,),
-        }
+        want = {OBS_STATE: (robot_layout(self.action_mode).dim,)}
+        if self.cfg.object_pose is not None:
+            want[OBS_ENV_STATE] = (TASK.env_layout.dim,)
         for name in self.cfg.cameras:
             want[f"observation.images.{name}"] = None
         problems = []
+        if OBS_ENV_STATE in input_features and self.cfg.object_pose is None:
+            problems.append(f"the policy reads {OBS_ENV_STATE!r} (the cube pose) but the adapter config has "
+                            "object_pose: null; give it the pose topic")
+            want[OBS_ENV_STATE] = tuple(input_features[OBS_ENV_STATE])
         for key, shape in input_features.items():
             if key not in want:
                 problems.append(f"the policy needs {key!r} {tuple(shape)}, which this adapter config does not provide")
@@ -153,10 +156,12 @@ class ObservationAdapter:
                 f"{gtopic}: finger positions {fingers.round(4).tolist()} m are outside 0..0.04 m per finger "
                 f"(units.length is {cfg.units.get('length', 'm')!r}; the adapter expects each finger's opening)"
             )
-        pos, quat = self._object_pose(parts["object_pose"].msg)
         self.kin.set_state(q, dq, fingers)
         state = self.kin.controller.observe()[0].copy()
-        env_state = object_observation(pos[None], quat[None], self.kin.controller.tcp_pos())[0]
+        env_state = None
+        if "object_pose" in parts:
+            pos, quat = self._object_pose(parts["object_pose"].msg)
+            env_state = object_observation(pos[None], quat[None], self.kin.controller.tcp_pos())[0]
         images = {}
         if with_images:
             for name in cfg.cameras:

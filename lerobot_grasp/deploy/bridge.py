@@ -25,13 +25,37 @@ import numpy as np
 
 from lerobot_grasp.deploy.config import AdapterConfig, TopicConfig
 from lerobot_grasp.deploy.commands import parse_positions
-from lerobot_grasp.deploy.ros2_types import Header, JointState, Point, Pose, PoseStamped, Quaternion, String, ns_to_stamp
+from lerobot_grasp.deploy.ros2_types import (CompressedImage, Header, Image, JointState, Point, Pose, PoseStamped, Quaternion,
+                                            String, ns_to_stamp)
 from lerobot_grasp.deploy.sources import is_valid_sample
 from lerobot_grasp.envs.scene import PHYSICS_DT
 from lerobot_grasp.envs.vector_env import ManipulationVectorEnv
 
 EPISODE_TOPIC = "/lerobot_grasp/episode"
 log = logging.getLogger(__name__)
+
+
+def camera_messages(env: ManipulationVectorEnv, cfg: AdapterConfig, stamp_ns: int, size: tuple[int, int], i: int = 0):
+    """The adapter config's cameras of env ``i`` as ``sensor_msgs/Image`` (rgb8) or ``CompressedImage``
+    (jpeg) messages: ``[(topic, type, msg)]``, rendered as the env renders its camera observations."""
+    if not cfg.cameras:
+        return []
+    frames = env.render_cameras(env_ids=[i], cameras=tuple(cfg.cameras), size=size)
+    out = []
+    for name, tc in cfg.cameras.items():
+        img = frames[name][0]
+        header = Header(stamp=ns_to_stamp(stamp_ns), frame_id=f"{name}_camera")
+        if tc.type == "sensor_msgs/msg/Image":
+            h, w = img.shape[:2]
+            msg = Image(header=header, height=h, width=w, encoding="rgb8", is_bigendian=0, step=3 * w,
+                        data=img.tobytes())
+        else:
+            import cv2
+
+            ok, buf = cv2.imencode(".jpg", img[..., ::-1], [cv2.IMWRITE_JPEG_QUALITY, 95])
+            msg = CompressedImage(header=header, format="jpeg", data=buf.tobytes())
+        out.append((tc.topic, tc.type, msg))
+    return out
 
 
 def sim_state_messages(env: ManipulationVectorEnv, cfg: AdapterConfig, stamp_ns: int, i: int = 0):
@@ -58,10 +82,8 @@ def sim_state_messages(env: ManipulationVectorEnv, cfg: AdapterConfig, stamp_ns:
     )
     # The joint state (the runner's tick trigger) goes last, so the pose of the same instant is
     # already there when it triggers.
-    return [
-        (cfg.object_pose.topic, cfg.object_pose.type, pose),
-        (cfg.joint_states.topic, cfg.joint_states.type, js),
-    ]
+    out = [(cfg.object_pose.topic, cfg.object_pose.type, pose)] if cfg.object_pose is not None else []
+    return out + [(cfg.joint_states.topic, cfg.joint_states.type, js)]
 
 
 @dataclass
@@ -77,7 +99,8 @@ class EpisodeResult:
 class SimBridge:
     def __init__(self, cfg: AdapterConfig, action_mode: str = "ee_delta_pos_yaw", curriculum_level: int = 3,
                  rate_hz: float = 50.0, command_wait: float = 0.5, loopback: bool = True, dp=None,
-                 interface: str | None = None, episode_length_s: float | None = None) -> None:
+                 interface: str | None = None, episode_length_s: float | None = None,
+                 camera_size: tuple[int, int] = (64, 64)) -> None:
         from cyclonedds.core import InstanceState, ReadCondition, SampleState, ViewState, WaitSet
         from cyclonedds.pub import DataWriter
         from cyclonedds.sub import DataReader
@@ -108,7 +131,10 @@ class SimBridge:
         self.dp = dp or participant(cfg.domain_id, loopback, interface)
         log.info("bridge: %s", describe_dds(self.dp, loopback, interface))
         self.writers = {}
-        for tc in (cfg.joint_states, cfg.object_pose, TopicConfig(EPISODE_TOPIC, "std_msgs/msg/String")):
+        #: Cameras (the adapter config's) publish once per 25 Hz control step, at this size.
+        self.camera_size = tuple(camera_size)
+        topics = [cfg.joint_states, cfg.object_pose, *cfg.cameras.values(), TopicConfig(EPISODE_TOPIC, "std_msgs/msg/String")]
+        for tc in (t for t in topics if t is not None):
             self.writers[tc.topic] = DataWriter(self.dp, dds_topic(self.dp, tc.topic, tc.type), qos=ros_qos(tc.qos, tc.type))
         c = cfg.commands
         self.arm_reader = DataReader(self.dp, dds_topic(self.dp, c.arm.topic, c.arm.type), qos=ros_qos(c.arm.qos, c.arm.type))
@@ -138,8 +164,11 @@ class SimBridge:
             time.sleep(0.05)
         return False
 
-    def _publish_state(self, stamp_ns: int) -> None:
-        for topic, _t, msg in sim_state_messages(self.env, self.cfg, stamp_ns):
+    def _publish_state(self, stamp_ns: int, cameras: bool = False) -> None:
+        msgs = sim_state_messages(self.env, self.cfg, stamp_ns)
+        if cameras:  # before the joint state (the trigger): the frames of this instant are there when it fires
+            msgs = camera_messages(self.env, self.cfg, stamp_ns, self.camera_size) + msgs
+        for topic, _t, msg in msgs:
             self.writers[topic].write(msg)
 
     def _announce(self, **payload) -> None:
@@ -199,7 +228,7 @@ class SimBridge:
         ticks = self.max_steps * self.ticks_per_step
         for k in range(ticks):
             t_pub = time.perf_counter()
-            self._publish_state(time.time_ns())
+            self._publish_state(time.time_ns(), cameras=k % self.ticks_per_step == 0)
             got = 0
             deadline = t_pub + self.command_wait
             while got == 0:

@@ -88,7 +88,8 @@ class AdapterConfig:
     robot: RobotNames = field(default_factory=RobotNames)
     joint_states: TopicConfig = field(default_factory=lambda: TopicConfig("/joint_states", "sensor_msgs/msg/JointState", qos="sensor_data"))
     gripper_states: TopicConfig | None = None
-    object_pose: TopicConfig = field(default_factory=lambda: TopicConfig("/cube_pose", "geometry_msgs/msg/PoseStamped", max_age_s=0.2))
+    #: The cube pose (state policies); ``null`` for a camera policy (grasp_vision), which reads none.
+    object_pose: TopicConfig | None = field(default_factory=lambda: TopicConfig("/cube_pose", "geometry_msgs/msg/PoseStamped", max_age_s=0.2))
     #: With ``object_pose.type: tf2_msgs/msg/TFMessage``: the transform edge that is the cube pose.
     tf_parent: str | None = None
     tf_child: str | None = None
@@ -114,7 +115,9 @@ class AdapterConfig:
             raise AdapterError(f"units: angle must be rad|deg and length m|mm, got {self.units}")
         if self.joint_states.type != "sensor_msgs/msg/JointState":
             raise AdapterError(f"joint_states must be sensor_msgs/msg/JointState, got {self.joint_states.type}")
-        if self.object_pose.type == "tf2_msgs/msg/TFMessage":
+        if self.object_pose is None:
+            pass
+        elif self.object_pose.type == "tf2_msgs/msg/TFMessage":
             if not (self.tf_parent and self.tf_child):
                 raise AdapterError("object_pose from TF needs tf_parent and tf_child (the frame names of the edge)")
         elif self.object_pose.type != "geometry_msgs/msg/PoseStamped":
@@ -140,7 +143,9 @@ class AdapterConfig:
 
     def input_topics(self) -> dict[str, TopicConfig]:
         """Observation part -> topic config, for every topic the adapter reads."""
-        out = {"joint_states": self.joint_states, "object_pose": self.object_pose}
+        out = {"joint_states": self.joint_states}
+        if self.object_pose is not None:
+            out["object_pose"] = self.object_pose
         if self.gripper_states is not None:
             out["gripper_states"] = self.gripper_states
         out.update({f"camera.{k}": v for k, v in self.cameras.items()})
@@ -181,8 +186,8 @@ def _build(cls, raw: Any, where: str):
     for k, v in raw.items():
         if k in nested and cls in (AdapterConfig,):
             kwargs[k] = _build(nested[k], v, f"{where}.{k}")
-        elif k in topic_fields and v is not None:
-            kwargs[k] = _build(TopicConfig, v, f"{where}.{k}")
+        elif k in topic_fields:
+            kwargs[k] = _build(TopicConfig, v, f"{where}.{k}") if v is not None else None
         elif k == "cameras":
             kwargs[k] = {name: _build(TopicConfig, c, f"{where}.cameras.{name}") for name, c in (v or {}).items()}
         else:

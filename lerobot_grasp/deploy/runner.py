@@ -49,7 +49,7 @@ log = logging.getLogger(__name__)
 
 @dataclass
 class LoadedPolicy:
-    fn: object  # (state, env_state) -> action, numpy
+    fn: object  # Observation -> action, numpy
     input_features: dict[str, tuple]
     action_dim: int
     action_mode: str
@@ -59,8 +59,21 @@ class LoadedPolicy:
     env_type: str | None = None
 
 
+def _policy_input(obs, name: str) -> np.ndarray:
+    """One policy input of an adapter :class:`~lerobot_grasp.deploy.adapter.Observation`."""
+    if name == OBS_STATE:
+        return obs.state
+    if name == OBS_ENV_STATE:
+        return obs.env_state
+    return obs.images[name.rsplit(".", 1)[-1]]  # observation.images.<camera>: uint8 HWC
+
+
 def load_deploy_policy(path: str | Path, backend: str = "torchscript") -> LoadedPolicy:
-    """An export directory (``export.json``; backend torchscript|onnx) or a LeRobot pretrained dir."""
+    """An export directory (``export.json``; backend torchscript|onnx) or a LeRobot pretrained dir.
+
+    State policies (grasp_ppo) read ``observation.state`` + ``observation.environment_state``; the
+    camera student (grasp_vision) reads the cameras (uint8 RGB at its image size) + ``observation.state``.
+    """
     path = Path(path)
     if (path / "export.json").is_file():
         from lerobot_grasp.deploy.export import ExportedPolicy
@@ -70,29 +83,37 @@ def load_deploy_policy(path: str | Path, backend: str = "torchscript") -> Loaded
         feats = {i["name"]: tuple(i["shape"]) for i in meta["inputs"]}
         mode, freq, env_type = meta.get("action_mode"), meta.get("control_freq"), meta.get("env_type")
         desc = f"{path} ({backend})"
-        fn = pol
+        names = [i["name"] for i in meta["inputs"]]
+
+        def fn(obs):
+            return pol(*(_policy_input(obs, n) for n in names))
+
         adim = pol.action_dim
     elif (path / "config.json").is_file():
         import torch
 
-        from lerobot_grasp.deploy.export import load_policy
+        from lerobot_grasp.deploy.export import load_policy, vision_reference_action
 
         policy, env = load_policy(path)
-        feats = {k: tuple(v.shape) for k, v in policy.config.input_features.items()}
         mode, freq, env_type = env.get("action_mode"), env.get("fps"), env.get("type")
+        if policy.name == "grasp_vision":
+            names = [*policy.image_keys, OBS_STATE]
+            feats = {k: (*policy.config.input_features[k].shape[1:], 3) for k in policy.image_keys}
+            feats[OBS_STATE] = tuple(policy.config.input_features[OBS_STATE].shape)
 
-        def fn(state, env_state):
-            obs = {OBS_STATE: state, OBS_ENV_STATE: env_state}
-            batch = {k: torch.as_tensor(np.asarray(obs[k], np.float32)[None]) for k in policy.obs_keys}
-            return policy.select_action(batch)[0].numpy()
+            def fn(obs):
+                return vision_reference_action(policy, [np.asarray(_policy_input(obs, n))[None] for n in names])[0]
+        else:
+            feats = {k: tuple(v.shape) for k, v in policy.config.input_features.items()}
+
+            def fn(obs):
+                batch = {k: torch.as_tensor(np.asarray(_policy_input(obs, k), np.float32)[None]) for k in policy.obs_keys}
+                return policy.select_action(batch)[0].numpy()
 
         desc = f"{path} (PyTorch)"
         adim = policy.action_dim
     else:
         raise FileNotFoundError(f"{path}: neither an export directory (export.json) nor a LeRobot policy (config.json)")
-    if any(k.startswith("observation.images.") for k in feats):
-        raise ValueError(f"{path}: a camera policy (grasp_vision); lerobot-grasp-deploy runs state policies "
-                         "(observation.state + observation.environment_state) only, for now")
     if mode is None or freq is None:
         raise ValueError(f"{path}: the action mode / control rate the policy was trained with is unknown (no train_config.json env)")
     return LoadedPolicy(fn, feats, adim, mode, float(freq), desc, env_type)
@@ -168,7 +189,11 @@ class DeployRunner:
         self._sched_num, self._sched_den = rate.numerator, rate.denominator * 10**9
         self.tick_ns, self.policy_ns = self._off(1), self._off(self.decim)
         self._watchdog_ns = round(cfg.safety.watchdog_s * 1e9)
-        self.adapter = ObservationAdapter(cfg, policy.action_mode, control_dt=self.policy_dt)
+        cams = [k for k in policy.input_features if k.startswith("observation.images.")]
+        #: A camera policy: its observations carry the images, at the size it was trained on.
+        self._with_images = bool(cams)
+        image_size = tuple(policy.input_features[cams[0]][:2]) if cams else None
+        self.adapter = ObservationAdapter(cfg, policy.action_mode, control_dt=self.policy_dt, image_size=image_size)
         self.adapter.check_policy(policy.input_features, policy.action_dim, policy.env_type)
         self.kin = self.adapter.kin
         self.ctl = self.kin.controller
@@ -222,7 +247,7 @@ class DeployRunner:
             T, trigger, policy_tick = sel
             try:
                 if policy_tick:
-                    obs = self.adapter.observation(trigger, with_images=False)
+                    obs = self.adapter.observation(trigger, with_images=self._with_images)
                     q_meas = None if obs is None else obs.q
                 else:  # between policy steps only the joints (for the hold target) and freshness matter
                     q_meas = self.adapter.measured_q(trigger)
@@ -240,7 +265,7 @@ class DeployRunner:
             if obs is None:
                 return None
             self.kin.reset_controller(obs.q, obs.fingers)
-            obs = self.adapter.observation(trigger, with_images=False)  # with the reset previous action
+            obs = self.adapter.observation(trigger, with_images=self._with_images)  # with the reset previous action
             self.safety.start(obs.q, float(np.mean(obs.fingers)))
             self._target = obs.q.copy()
             self._prev_target = obs.q.copy()
@@ -251,7 +276,7 @@ class DeployRunner:
         action = None
         if obs is not None and policy_tick:
             self._last_policy_T = T
-            action = np.asarray(self.policy.fn(obs.state, obs.env_state), dtype=float).reshape(-1)
+            action = np.asarray(self.policy.fn(obs), dtype=float).reshape(-1)
             if action.shape == (self.policy.action_dim,) and np.all(np.isfinite(action)):
                 action = np.clip(action, -1.0, 1.0)
                 self.ctl.apply(action[None])

@@ -27,6 +27,8 @@ class BridgeConfig:
     loopback: bool = False  # DDS on 127.0.0.1 only
     dds_interface: str | None = None  # DDS on this one network interface (name or address)
     wait_runner_s: float = 60.0
+    #: Side of the camera images published for the adapter config's cameras (once per control step).
+    camera_size: int = 64
     out: str | None = None
 
 
@@ -39,7 +41,7 @@ def bridge_cli() -> None:
 
     bridge = SimBridge(AdapterConfig.from_yaml(cfg.adapter_config), cfg.action_mode, cfg.curriculum_level,
                        cfg.rate_hz, loopback=cfg.loopback, interface=cfg.dds_interface,
-                       episode_length_s=cfg.episode_length_s)
+                       episode_length_s=cfg.episode_length_s, camera_size=(cfg.camera_size, cfg.camera_size))
     if not bridge.wait_for_runner(cfg.wait_runner_s):
         raise SystemExit(f"no runner subscribed to the bridge's topics within {cfg.wait_runner_s} s")
     results = []
