@@ -54,26 +54,23 @@ def test_qos_mismatch_and_missing_topic_are_named(dp):
     ok.close()
 
 
-def test_closed_loop_rehearsal_over_dds(tmp_path):
-    """The sim bridge (another process) and the runner drive two level-3 episodes over DDS."""
-    sys.path.insert(0, str(ROOT / "benchmarks"))
-    from bench_deploy_loopback import in_sim_success
-
+def _rehearse(tmp_path, policy_dir: Path, cfg_path: Path, domain: int, episodes: int = 2):
+    """Export ``policy_dir`` (ONNX), run the sim bridge (another process) and the runner over
+    loopback DDS for ``episodes`` level-3 episodes: (bridge report, runner result, diagnostics)."""
     from lerobot_grasp.deploy.export import export_policy
     from lerobot_grasp.scripts.deploy import AdapterArgs, DeployConfig, PolicyArgs, deploy
 
-    export_policy(POLICY, tmp_path / "exp", formats=("onnx",))
-    cfg_path = ROOT / "configs" / "deploy_panda_ros2.yaml"
-    env = dict(os.environ, ROS_DOMAIN_ID=str(DOMAIN + 1))
+    export_policy(policy_dir, tmp_path / "exp", formats=("onnx",))
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
     bridge = subprocess.Popen(
-        [str(Path(sys.executable).parent / "lerobot-grasp-sim-bridge"), f"--adapter_config={cfg_path}", "--episodes=2",
-         "--seed=1000", "--loopback=true", f"--out={tmp_path / 'bridge.json'}"],
+        [str(Path(sys.executable).parent / "lerobot-grasp-sim-bridge"), f"--adapter_config={cfg_path}",
+         f"--episodes={episodes}", "--seed=1000", "--loopback=true", f"--out={tmp_path / 'bridge.json'}"],
         env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
-        os.environ["ROS_DOMAIN_ID"] = str(DOMAIN + 1)
+        os.environ["ROS_DOMAIN_ID"] = str(domain)
         result = deploy(DeployConfig(policy=PolicyArgs(str(tmp_path / "exp"), "onnx"), adapter=AdapterArgs(str(cfg_path)),
-                                     source="dds", loopback=True, episode_topic="/lerobot_grasp/episode", max_episodes=2,
-                                     topic_wait_s=120, stats_out=str(tmp_path / "runner.json")))
+                                     source="dds", loopback=True, episode_topic="/lerobot_grasp/episode",
+                                     max_episodes=episodes, topic_wait_s=120, stats_out=str(tmp_path / "runner.json")))
         log, _ = bridge.communicate(timeout=120)
     finally:
         os.environ.pop("ROS_DOMAIN_ID", None)
@@ -81,7 +78,15 @@ def test_closed_loop_rehearsal_over_dds(tmp_path):
             bridge.kill()
     assert bridge.returncode == 0, log[-3000:]
     b = json.loads((tmp_path / "bridge.json").read_text())
-    diag = f"bridge: {b}; runner: {result}"
+    return b, result, f"bridge: {b}; runner: {result}"
+
+
+def test_closed_loop_rehearsal_over_dds(tmp_path):
+    """The sim bridge (another process) and the runner drive two level-3 episodes over DDS."""
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    from bench_deploy_loopback import in_sim_success
+
+    b, result, diag = _rehearse(tmp_path, POLICY, ROOT / "configs" / "deploy_panda_ros2.yaml", DOMAIN + 1)
     assert b["episodes"] == 2 and b["bad_commands"] == 0, diag
     # The bridge got a command for (nearly) every state it sent (a loaded machine may miss a few).
     assert b["missed_ticks"] <= 0.2 * b["ticks"], diag
@@ -138,32 +143,11 @@ def test_camera_student_closed_loop_over_dds(tmp_path):
     sys.path.insert(0, str(ROOT / "benchmarks"))
     from bench_deploy_loopback import in_sim_success
 
-    from lerobot_grasp.deploy.export import export_policy
-    from lerobot_grasp.scripts.deploy import AdapterArgs, DeployConfig, PolicyArgs, deploy
-
     vision = ROOT / "policies" / "grasp_cube_vision"
-    export_policy(vision, tmp_path / "exp", formats=("onnx",))
     cfg_path = ROOT / "configs" / "deploy_panda_ros2_vision.yaml"
     cfg = AdapterConfig.from_yaml(cfg_path)
     assert cfg.object_pose is None and sorted(cfg.cameras) == ["front", "wrist"]
-    env = dict(os.environ, ROS_DOMAIN_ID=str(DOMAIN + 3))
-    bridge = subprocess.Popen(
-        [str(Path(sys.executable).parent / "lerobot-grasp-sim-bridge"), f"--adapter_config={cfg_path}", "--episodes=2",
-         "--seed=1000", "--loopback=true", f"--out={tmp_path / 'bridge.json'}"],
-        env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    try:
-        os.environ["ROS_DOMAIN_ID"] = str(DOMAIN + 3)
-        result = deploy(DeployConfig(policy=PolicyArgs(str(tmp_path / "exp"), "onnx"), adapter=AdapterArgs(str(cfg_path)),
-                                     source="dds", loopback=True, episode_topic="/lerobot_grasp/episode", max_episodes=2,
-                                     topic_wait_s=120, stats_out=str(tmp_path / "runner.json")))
-        log, _ = bridge.communicate(timeout=120)
-    finally:
-        os.environ.pop("ROS_DOMAIN_ID", None)
-        if bridge.poll() is None:
-            bridge.kill()
-    assert bridge.returncode == 0, log[-3000:]
-    b = json.loads((tmp_path / "bridge.json").read_text())
-    diag = f"bridge: {b}; runner: {result}"
+    b, result, diag = _rehearse(tmp_path, vision, cfg_path, DOMAIN + 3)
     assert b["episodes"] == 2 and b["bad_commands"] == 0, diag
     assert result["episodes"] == 2 and not result["errors"], diag
     assert result["policy_steps"] >= 0.8 * 2 * 125, diag  # camera frames arrived for (nearly) every policy step

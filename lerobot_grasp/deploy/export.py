@@ -245,8 +245,7 @@ class ExportedPolicy:
         self.input_dtypes = [np.dtype(i.get("dtype", "float32")) for i in self.meta["inputs"]]
         self.action_dim = int(self.meta["output"]["shape"][0])
         if self.backend == "torchscript":
-            if self.meta.get("policy_type", "grasp_ppo") == "grasp_ppo":
-                torch.set_num_threads(1)  # one small MLP: threads only add latency
+            torch.set_num_threads(1)  # small models, one observation at a time: threads only add latency
             self._module = torch.jit.load(str(path), map_location="cpu").eval()
         elif self.backend == "onnx":
             import onnxruntime as ort

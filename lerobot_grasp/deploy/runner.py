@@ -49,7 +49,7 @@ log = logging.getLogger(__name__)
 
 @dataclass
 class LoadedPolicy:
-    fn: object  # Observation -> action, numpy
+    fn: object  # (*inputs in input_names' order) -> action, numpy
     input_features: dict[str, tuple]
     action_dim: int
     action_mode: str
@@ -57,6 +57,12 @@ class LoadedPolicy:
     description: str
     #: The env type it was trained on (``export.json`` / ``train_config.json``; None: unknown).
     env_type: str | None = None
+    #: What ``fn`` takes: ``(state, env_state)`` for state policies, ``(front, wrist, state)`` for the camera student.
+    input_names: tuple[str, ...] = (OBS_STATE, OBS_ENV_STATE)
+
+    def act(self, obs) -> np.ndarray:
+        """The action for an adapter :class:`~lerobot_grasp.deploy.adapter.Observation`."""
+        return self.fn(*(_policy_input(obs, n) for n in self.input_names))
 
 
 def _policy_input(obs, name: str) -> np.ndarray:
@@ -84,10 +90,7 @@ def load_deploy_policy(path: str | Path, backend: str = "torchscript") -> Loaded
         mode, freq, env_type = meta.get("action_mode"), meta.get("control_freq"), meta.get("env_type")
         desc = f"{path} ({backend})"
         names = [i["name"] for i in meta["inputs"]]
-
-        def fn(obs):
-            return pol(*(_policy_input(obs, n) for n in names))
-
+        fn = pol
         adim = pol.action_dim
     elif (path / "config.json").is_file():
         import torch
@@ -101,13 +104,14 @@ def load_deploy_policy(path: str | Path, backend: str = "torchscript") -> Loaded
             feats = {k: (*policy.config.input_features[k].shape[1:], 3) for k in policy.image_keys}
             feats[OBS_STATE] = tuple(policy.config.input_features[OBS_STATE].shape)
 
-            def fn(obs):
-                return vision_reference_action(policy, [np.asarray(_policy_input(obs, n))[None] for n in names])[0]
+            def fn(*inputs):
+                return vision_reference_action(policy, [np.asarray(x)[None] for x in inputs])[0]
         else:
             feats = {k: tuple(v.shape) for k, v in policy.config.input_features.items()}
+            names = list(policy.obs_keys)
 
-            def fn(obs):
-                batch = {k: torch.as_tensor(np.asarray(_policy_input(obs, k), np.float32)[None]) for k in policy.obs_keys}
+            def fn(*inputs):
+                batch = {k: torch.as_tensor(np.asarray(x, np.float32)[None]) for k, x in zip(names, inputs)}
                 return policy.select_action(batch)[0].numpy()
 
         desc = f"{path} (PyTorch)"
@@ -116,7 +120,7 @@ def load_deploy_policy(path: str | Path, backend: str = "torchscript") -> Loaded
         raise FileNotFoundError(f"{path}: neither an export directory (export.json) nor a LeRobot policy (config.json)")
     if mode is None or freq is None:
         raise ValueError(f"{path}: the action mode / control rate the policy was trained with is unknown (no train_config.json env)")
-    return LoadedPolicy(fn, feats, adim, mode, float(freq), desc, env_type)
+    return LoadedPolicy(fn, feats, adim, mode, float(freq), desc, env_type, tuple(names))
 
 
 # ----------------------------------------------------------------------------- the loop
@@ -276,7 +280,7 @@ class DeployRunner:
         action = None
         if obs is not None and policy_tick:
             self._last_policy_T = T
-            action = np.asarray(self.policy.fn(obs), dtype=float).reshape(-1)
+            action = np.asarray(self.policy.act(obs), dtype=float).reshape(-1)
             if action.shape == (self.policy.action_dim,) and np.all(np.isfinite(action)):
                 action = np.clip(action, -1.0, 1.0)
                 self.ctl.apply(action[None])

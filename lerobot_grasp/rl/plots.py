@@ -5,6 +5,18 @@ from __future__ import annotations
 from pathlib import Path
 
 
+def _save(fig, path: Path, title: str) -> None:
+    """Title, layout, and an atomic write (a temporary file renamed over ``path``)."""
+    import matplotlib.pyplot as plt
+
+    fig.suptitle(title)
+    fig.tight_layout()
+    tmp = Path(path).with_suffix(".tmp.png")
+    fig.savefig(tmp, dpi=100)
+    plt.close(fig)
+    tmp.replace(path)
+
+
 def plot_learning_curve(history: list[dict], path: Path, title: str = "PPO") -> None:
     import matplotlib
 
@@ -32,12 +44,7 @@ def plot_learning_curve(history: list[dict], path: Path, title: str = "PPO") -> 
     axes[2].step(steps, [h["curriculum_level"] for h in history], where="post", color="tab:green")
     axes[2].set_ylabel("curriculum level")
     axes[2].set_xlabel("env steps (millions)")
-    fig.suptitle(title)
-    fig.tight_layout()
-    tmp = Path(path).with_suffix(".tmp.png")
-    fig.savefig(tmp, dpi=100)
-    plt.close(fig)
-    tmp.replace(path)
+    _save(fig, path, title)
 
 
 def plot_distill_curve(history: list[dict], path: Path, title: str = "DAgger: camera student from the state teacher") -> None:
@@ -63,9 +70,4 @@ def plot_distill_curve(history: list[dict], path: Path, title: str = "DAgger: ca
     axes[1].semilogy(frames, [h["loss"] for h in history], color="tab:red")
     axes[1].set_ylabel("imitation loss (MSE to teacher)")
     axes[1].set_xlabel("DAgger frames collected (thousands)")
-    fig.suptitle(title)
-    fig.tight_layout()
-    tmp = Path(path).with_suffix(".tmp.png")
-    fig.savefig(tmp, dpi=100)
-    plt.close(fig)
-    tmp.replace(path)
+    _save(fig, path, title)

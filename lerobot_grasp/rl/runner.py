@@ -59,6 +59,15 @@ class DistInfo:
         return self.rank == 0
 
 
+def point_link(folder: Path, link: str, target: str) -> None:
+    """Make ``folder/link`` a symlink to ``target`` atomically (a temporary link renamed over it)."""
+    tmp = folder / f".{link}_{os.getpid()}"
+    if tmp.is_symlink() or tmp.exists():
+        tmp.unlink()
+    os.symlink(target, tmp)
+    os.replace(tmp, folder / link)
+
+
 def init_distributed(device: str, backend: str | None = None) -> DistInfo:
     """Join the process group torchrun set up (default gloo on CPU, NCCL on GPUs); no-op otherwise."""
     world = int(os.environ.get("WORLD_SIZE", "1"))
@@ -398,11 +407,7 @@ class PPORunner:
             if final.exists():
                 shutil.rmtree(final)
             os.replace(tmp, final)
-            link_tmp = ckpts / f".last_{os.getpid()}"
-            if link_tmp.is_symlink() or link_tmp.exists():
-                link_tmp.unlink()
-            os.symlink(name, link_tmp)
-            os.replace(link_tmp, ckpts / "last")
+            point_link(ckpts, "last", name)
         if dist.is_initialized():
             dist.barrier()
         return final
@@ -411,12 +416,7 @@ class PPORunner:
         """Point ``checkpoints/best`` at ``checkpoint`` (atomic symlink swap; rank 0 only)."""
         if not self.dist.is_main:
             return
-        ckpts = Path(output_dir) / "checkpoints"
-        link_tmp = ckpts / f".best_{os.getpid()}"
-        if link_tmp.is_symlink() or link_tmp.exists():
-            link_tmp.unlink()
-        os.symlink(Path(checkpoint).name, link_tmp)
-        os.replace(link_tmp, ckpts / "best")
+        point_link(Path(output_dir) / "checkpoints", "best", Path(checkpoint).name)
 
     def _save_training_state(self, d: Path) -> None:
         """Rank 0 writes everything; the other ranks send it their env state (no shared disk needed)."""

@@ -136,11 +136,9 @@ def save_checkpoint(out: Path, loop, student, cfg: DistillConfig) -> Path:
     if final.exists():
         shutil.rmtree(final)
     os.replace(tmp, final)
-    link = ckpts / f".last_{os.getpid()}"
-    if link.is_symlink() or link.exists():
-        link.unlink()
-    os.symlink(name, link)
-    os.replace(link, ckpts / "last")
+    from lerobot_grasp.rl.runner import point_link
+
+    point_link(ckpts, "last", name)
     (out / "history.json").write_text(json.dumps(loop.history, indent=1))
     from lerobot_grasp.rl.plots import plot_distill_curve
 
