@@ -286,3 +286,21 @@ def test_runner_refuses_a_policy_of_another_task():
     with pytest.raises(AdapterError, match="GraspCube observations only"):
         DeployRunner(policy, AdapterConfig())
     assert load_deploy_policy(POLICY).env_type == "grasp_cube"
+
+
+def test_recording_tools_refuse_an_adapter_config_without_the_cube_pose(tmp_path):
+    """The converter and the panda_ros2 robot write the sim datasets' layout (with the cube pose):
+    an adapter config for the camera student (object_pose: null) is refused by name, nothing written."""
+    from lerobot_grasp.deploy.config import AdapterConfig, AdapterError
+    from lerobot_grasp.deploy.config_robot import PandaRos2Config
+    from lerobot_grasp.deploy.convert import ConvertOptions, convert
+    from lerobot_grasp.deploy.robot import PandaRos2
+
+    from pathlib import Path
+
+    vision_cfg = Path(__file__).resolve().parents[1] / "configs" / "deploy_panda_ros2_vision.yaml"
+    with pytest.raises(AdapterError, match="object_pose: null"):
+        convert(tmp_path / "missing.mcap", AdapterConfig.from_yaml(vision_cfg), "local/x", tmp_path / "ds", ConvertOptions())
+    assert not (tmp_path / "ds").exists()
+    with pytest.raises(AdapterError, match="object_pose is null"):
+        PandaRos2(PandaRos2Config(adapter_config=str(vision_cfg)))

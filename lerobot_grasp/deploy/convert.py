@@ -78,6 +78,9 @@ def convert(recording: str | Path, cfg: AdapterConfig, repo_id: str, root: str |
 
     from lerobot_grasp.datasets.video import video_backend
 
+    if cfg.object_pose is None:
+        raise AdapterError("the adapter config has object_pose: null, but converted datasets carry "
+                           "observation.environment_state (the sim datasets' features); give it the pose topic")
     root = Path(root)
     if root.exists():
         raise FileExistsError(f"{root} exists; choose a new --root (a dataset is never overwritten)")

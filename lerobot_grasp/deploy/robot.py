@@ -50,6 +50,11 @@ class PandaRos2(Robot):
 
         self.config = config
         self.adapter_cfg = AdapterConfig.from_yaml(config.adapter_config)
+        if self.adapter_cfg.object_pose is None:
+            from lerobot_grasp.deploy.config import AdapterError
+
+            raise AdapterError(f"{config.adapter_config}: object_pose is null, but the panda_ros2 robot records the "
+                               "sim robot's layout, which includes the cube pose; give it the pose topic")
         self.cameras = {}  # images come from ROS topics, not LeRobot camera drivers
         self._source = self._sink = self._adapter = self._safety = None
         self._last_obs = None
