@@ -185,13 +185,13 @@ def _card_yaml(card: str) -> dict:
     return yaml.safe_load(card.split("---\n", 2)[1])
 
 
-def _check_common(card: str, kind: str) -> dict:
+def _check_common(card: str, kind: str, privileged: bool = True) -> dict:
     from lerobot_grasp.datasets import cards
 
     meta = _card_yaml(card)
     assert meta["pipeline_tag"] == "robotics" and meta["license"] == "apache-2.0"
     assert cards.PROJECT_URL in card
-    assert "privileged" in card and cards.simulated_statement(kind) in card
+    assert "privileged" in card.lower() and cards.simulated_statement(kind, privileged) in card
     for marker in TMP_MARKERS:
         assert marker not in card, marker
     heading = "###" if kind == "dataset" else "##"
@@ -268,13 +268,18 @@ def test_shipped_cards_are_what_the_card_code_writes(tmp_path):
         card = (d / "README.md").read_text()
         cfg = json.loads((d / "config.json").read_text())
         kind = "expert" if cfg["type"] in experts else "policy"
-        meta = _check_common(card, kind)
-        assert meta["library_name"] == "lerobot" and "datasets" not in meta  # PPO in simulation, experts: no dataset
-        env_type = experts.get(cfg["type"]) or json.loads((d / "train_config.json").read_text())["env"]["type"]
-        for section in ("sensors", "limitations"):
+        meta = _check_common(card, kind, cards.is_privileged(cfg["input_features"]))
+        assert meta["library_name"] == "lerobot" and "datasets" not in meta  # PPO, DAgger in simulation, experts: no dataset
+        run_config = d / ("distill_config.json" if cfg["type"] == "grasp_vision" else "train_config.json")
+        env_type = experts.get(cfg["type"]) or json.loads(run_config.read_text())["env"]["type"]
+        for section in ("statement", "sensors", "limitations"):
             text = "\n".join(cards.policy_sections(cfg["input_features"], env_type, "", kind)[section])
             assert text in card, (d.name, section)
-        assert (cards.EXPERT_NO_DATASET if kind == "expert" else cards.RL_NO_DATASET) in card
+        no_dataset = {"expert": cards.EXPERT_NO_DATASET}.get(kind) or \
+            (cards.DAGGER_NO_DATASET if cfg["type"] == "grasp_vision" else cards.RL_NO_DATASET)
+        assert no_dataset in card, d.name
+    vision = json.loads((REPO / "policies" / "grasp_cube_vision" / "config.json").read_text())
+    assert not cards.is_privileged(vision["input_features"])  # the camera student's card says so
     for d in sorted((REPO / "datasets").iterdir()):
         card = (d / "README.md").read_text()
         _check_common(card, "dataset")

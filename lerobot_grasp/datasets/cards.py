@@ -29,10 +29,20 @@ ENV_STATE = {
 CAMERAS = {"front": "fixed camera in front of the table", "wrist": "camera on the Panda's hand"}
 
 
-def simulated_statement(kind: str) -> str:
-    """The one paragraph every card carries (``kind``: ``dataset``, ``policy`` or ``expert``)."""
+def is_privileged(features) -> bool:
+    """Whether ``features`` (observation keys) include the simulator's exact object state."""
+    return "observation.environment_state" in features
+
+
+def simulated_statement(kind: str, privileged: bool = True) -> str:
+    """The one paragraph every card carries (``kind``: ``dataset``, ``policy`` or ``expert``;
+    ``privileged``: the features include ``observation.environment_state``)."""
     what = {"dataset": "Every frame of this dataset was generated",
             "expert": "This scripted policy was designed and evaluated"}.get(kind, "This policy was trained and evaluated")
+    if not privileged:
+        return (f"**Simulated, cameras and proprioception only.** {what} in MuJoCo simulation (a Franka "
+                "Panda model), not on a real robot.  No privileged state: no `observation.environment_state`; "
+                "the cube is seen only through the rendered cameras.")
     return (f"**Simulated, with privileged state.** {what} in MuJoCo simulation "
             "(a Franka Panda model), not on a real robot.  `observation.environment_state` is the exact "
             "object pose read from the simulator (privileged state): a real robot does not have it and "
@@ -69,7 +79,7 @@ def sensors(features: dict[str, dict], env_type: str | None) -> list[str]:
     return lines
 
 
-def limitations(kind: str, env_type: str | None) -> list[str]:
+def limitations(kind: str, env_type: str | None, privileged: bool = True) -> list[str]:
     """A "Limitations" section (``kind``: ``dataset`` or ``policy``)."""
     lines = [
         "## Limitations",
@@ -77,7 +87,10 @@ def limitations(kind: str, env_type: str | None) -> list[str]:
         "- Simulation only: no claim is made about a real robot; the dynamics, contacts and (if any) rendered "
         "images differ from the real world.",
         "- Privileged object state: on a real robot `observation.environment_state` must come from a pose "
-        "estimator, with its noise, latency and failures, none of which is simulated here.",
+        "estimator, with its noise, latency and failures, none of which is simulated here." if privileged else
+        "- Rendered cameras: MuJoCo images of a simplified Panda model (collision geometry) with randomised lights, "
+        "colours, camera poses and pixel noise; real camera images (textures, the real links, motion blur, "
+        "exposure) differ.",
         f"- One task distribution: {'three 5 cm blocks' if env_type == 'stack_blocks' else 'a 5 cm cube (distractors at the last level)'} on a "
         "table, the curriculum levels and randomisation presets of lerobot-grasp; other objects, scenes or "
         "robots are out of distribution.",
@@ -153,11 +166,12 @@ def policy_sections(features: dict[str, dict], env_type: str | None, training_da
                     kind: str = "policy") -> dict[str, list[str]]:
     """The sections every policy card has: statement, training data, sensors, limitations (``kind``: ``expert``
     for a scripted one)."""
+    privileged = is_privileged(features)
     return {
-        "statement": [simulated_statement(kind)],
+        "statement": [simulated_statement(kind, privileged)],
         "training_data": ["## Training data", "", training_data],
         "sensors": sensors(features, env_type),
-        "limitations": limitations("policy", env_type),
+        "limitations": limitations("policy", env_type, privileged),
     }
 
 
@@ -165,6 +179,9 @@ EXPERT_NO_DATASET = ("No training and **no dataset**: a scripted controller (inv
                      "on the simulator's exact object pose); the weights file holds one placeholder parameter.")
 RL_NO_DATASET = ("Trained in simulation by reinforcement learning (PPO, `lerobot-grasp-train`): **no dataset**; "
                  "the policy learned from its own rollouts in the simulator.")
+DAGGER_NO_DATASET = ("Distilled in simulation by DAgger (`lerobot-grasp-distill`): **no dataset**; a state policy "
+                     "labelled, with its actions on the simulator's exact state, the frames of episodes this "
+                     "policy itself drove.")
 
 
 # ----------------------------------------------------------------------------- dataset card
@@ -178,7 +195,7 @@ def card_description(side: dict, meta=None) -> str:
         f"Rollouts recorded with [lerobot-grasp]({PROJECT_URL}) (`lerobot-grasp-record`) in MuJoCo: "
         f"task `{env.get('type', '?')}` ({side.get('gym_id')}), \"{side.get('task_description')}\".",
         "",
-        simulated_statement("dataset"),
+        simulated_statement("dataset", meta is None or is_privileged(features)),
         "",
         f"- **Policy:** {prov.get('policy', '?')}",
         f"- **Episodes:** {st.get('episodes', 0)}, success rate "
@@ -198,7 +215,8 @@ def card_description(side: dict, meta=None) -> str:
         "",
         *[line.replace("## ", "### ", 1) for line in sensors(features, env.get("type"))],
         "",
-        *[line.replace("## ", "### ", 1) for line in limitations("dataset", env.get("type"))],
+        *[line.replace("## ", "### ", 1) for line in limitations("dataset", env.get("type"),
+                                                                  meta is None or is_privileged(features))],
     ]
     return "\n".join(lines)
 
