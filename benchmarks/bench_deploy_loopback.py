@@ -59,10 +59,10 @@ def in_sim_success(policy_dir: Path, seed: int, episodes: int, level: int) -> li
         max_steps = cfg.max_episode_steps
     obs, _ = env.reset(seed=seed)  # env i replays a single env seeded seed + i
     success = np.zeros(episodes, dtype=bool)
+    from lerobot_grasp.deploy.export import vision_reference_action
+
     for _ in range(max_steps):
         if vision:
-            from lerobot_grasp.deploy.export import vision_reference_action
-
             action = vision_reference_action(policy, [obs["pixels"]["front"], obs["pixels"]["wrist"], obs["agent_pos"]])
         else:
             batch = {k: torch.as_tensor(obs[o], dtype=torch.float32) for k, o in

@@ -45,13 +45,13 @@ def main() -> None:
     args = ap.parse_args()
     import torch
 
-    from lerobot_grasp.deploy.export import (ExportedPolicy, _vision_inputs, export_policy, load_policy,
+    from lerobot_grasp.deploy.export import (ExportedPolicy, vision_inputs, export_policy, load_policy,
                                              sample_observations, vision_reference_action)
 
     torch.set_num_threads(1)
     policy, _ = load_policy(args.policy)
     if policy.name == "grasp_vision":  # uint8 frames + state; PyTorch = LeRobot's preprocessing + select_action
-        _names, inputs = _vision_inputs(policy, n=64, seed=1)
+        _names, inputs = vision_inputs(policy, n=64, seed=1)
 
         def pytorch(*xs):
             with torch.inference_mode():

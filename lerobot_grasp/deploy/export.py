@@ -123,7 +123,7 @@ def reference_action(policy, inputs: list[np.ndarray]) -> np.ndarray:
     return policy.select_action(batch).numpy()
 
 
-def _vision_inputs(policy, n: int = 64, seed: int = 0) -> tuple[list[str], list[np.ndarray]]:
+def vision_inputs(policy, n: int = 64, seed: int = 0) -> tuple[list[str], list[np.ndarray]]:
     """Random camera images and states in the normaliser's range +- 3 std (parity inputs)."""
     rng = np.random.default_rng(seed)
     names = [*policy.image_keys, OBS_STATE]
@@ -149,7 +149,7 @@ def export_policy(policy_path: str | Path, output_dir: str | Path, formats=("tor
     policy, env = load_policy(policy_path)
     if policy.name == "grasp_vision":
         wrapper = ExportedVision(policy).eval()
-        names, inputs = _vision_inputs(policy)
+        names, inputs = vision_inputs(policy)
         ref = vision_reference_action(policy, inputs)
         spec = [{"name": k, "shape": list(v.shape[1:]), "dtype": str(v.dtype)} for k, v in zip(names, inputs)]
     else:

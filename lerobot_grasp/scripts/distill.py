@@ -110,17 +110,10 @@ def load_teacher(path: str, env_cfg: EnvConfig):
     return teacher.eval()
 
 
-def _portable(cfg: GraspVisionConfig) -> GraspVisionConfig:
-    import copy
-
-    out = copy.deepcopy(cfg)
-    out.device = "cpu"
-    return out
-
-
 def save_checkpoint(out: Path, loop, student, cfg: DistillConfig) -> Path:
     """``checkpoints/<iteration>`` written under a temporary name, renamed, then ``last`` swapped."""
     from lerobot_grasp.policies.grasp_vision.processor_grasp_vision import make_grasp_vision_pre_post_processors
+    from lerobot_grasp.scripts.train import portable_config
 
     ckpts = out / "checkpoints"
     name = f"{loop.iteration:06d}"
@@ -129,7 +122,7 @@ def save_checkpoint(out: Path, loop, student, cfg: DistillConfig) -> Path:
         shutil.rmtree(tmp)
     pm = tmp / "pretrained_model"
     student.save_pretrained(pm)
-    for proc in make_grasp_vision_pre_post_processors(_portable(student.config)):
+    for proc in make_grasp_vision_pre_post_processors(portable_config(student.config)):
         proc.save_pretrained(pm)
     (pm / "distill_config.json").write_text(json.dumps(draccus.encode(cfg), indent=2, default=str))
     loop.save(tmp / "training_state")

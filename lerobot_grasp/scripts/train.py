@@ -120,7 +120,7 @@ def build(cfg: TrainPPOConfig):
     return PPORunner(cfg, env, policy, eval_env=eval_env, dist_info=dist_info)
 
 
-def portable_config(policy_cfg: GraspPPOConfig) -> GraspPPOConfig:
+def portable_config(policy_cfg: PreTrainedConfig) -> PreTrainedConfig:
     """A copy of ``policy_cfg`` on device ``cpu``, for the processors a checkpoint saves.
 
     LeRobot sets the runtime device when it loads processors; one saved as ``cuda`` fails to load
